@@ -1,0 +1,203 @@
+"""The occupancy-grid map type and its one coordinate convention (NumPy only).
+
+Convention, used everywhere in jaxnav:
+
+* ``occupied[row, col]`` is a bool array of shape ``[rows, cols]``; ``True`` is blocked.
+* Cell ``(row r, col c)`` covers the world square
+  ``x in [ox + c*res, ox + (c+1)*res)`` and ``y in [oy + r*res, oy + (r+1)*res)``,
+  where ``(ox, oy) = origin`` [m] and ``res = resolution`` [m/cell]. Its centre is
+  ``origin + (c + 0.5, r + 0.5) * res``.
+* Points are ``xy = (x, y)`` in metres; cells are ``(row, col) = (y, x)`` indices.
+  Convert only through :func:`world_to_cell` and :func:`cell_to_world`.
+
+MovingAI ``.map`` files, inline rows and text grids use ``origin = (0, 0)`` and keep the
+file's line order: line ``r`` of the file is row ``r`` (y grows with the line number, no
+flip), so a MovingAI ``.scen`` coordinate ``(x, y)`` is ``(col, line)``. ROS map_server
+images store the top (max-y) row first; their loader flips the rows so that row 0 is the
+bottom image row at ``y = origin_y``, and ``y_down`` is ``False`` (it only tells plots
+which way up to draw the map).
+
+Everything outside the map counts as blocked.
+
+This module never imports jax.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy import ndimage
+
+__all__ = [
+    "GridMap",
+    "make_grid",
+    "world_to_cell",
+    "cell_to_world",
+    "in_bounds",
+    "is_free",
+    "inflate",
+    "clearance_field",
+]
+
+
+@dataclass(frozen=True, eq=False)
+class GridMap:
+    """An occupancy grid.
+
+    Attributes:
+        occupied: bool ``[rows, cols]``, ``True`` where blocked (read-only copy).
+        resolution: cell edge length [m/cell].
+        origin: world ``(x, y)`` of the outer corner of cell ``(0, 0)`` [m].
+        y_down: display hint only: ``True`` draws row 0 at the top (MovingAI files,
+            text grids), ``False`` at the bottom (ROS maps).
+        name: where the map came from (a path or a built-in name), for messages.
+        meta: loader-specific extras (e.g. the ROS origin yaw, which is recorded but
+            not applied).
+    """
+
+    occupied: np.ndarray
+    resolution: float = 1.0
+    origin: tuple[float, float] = (0.0, 0.0)
+    y_down: bool = True
+    name: str = "<array>"
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        occ = np.array(self.occupied, dtype=bool, copy=True)
+        if occ.ndim != 2 or occ.shape[0] == 0 or occ.shape[1] == 0:
+            raise ValueError(
+                f"{self.name}: occupancy must be a non-empty 2-D array, "
+                f"got shape {occ.shape}"
+            )
+        if not (np.isfinite(self.resolution) and self.resolution > 0):
+            raise ValueError(
+                f"{self.name}: resolution must be > 0 m/cell, got {self.resolution!r}"
+            )
+        occ.setflags(write=False)
+        object.__setattr__(self, "occupied", occ)
+        object.__setattr__(self, "resolution", float(self.resolution))
+        object.__setattr__(
+            self, "origin", (float(self.origin[0]), float(self.origin[1]))
+        )
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(rows, cols)``."""
+        return self.occupied.shape
+
+    @property
+    def rows(self) -> int:
+        return self.occupied.shape[0]
+
+    @property
+    def cols(self) -> int:
+        return self.occupied.shape[1]
+
+    @property
+    def extent(self) -> tuple[float, float, float, float]:
+        """World bounds ``(x_min, x_max, y_min, y_max)`` [m]."""
+        ox, oy = self.origin
+        return (
+            ox,
+            ox + self.cols * self.resolution,
+            oy,
+            oy + self.rows * self.resolution,
+        )
+
+    def with_occupancy(self, occupied: np.ndarray, name: str | None = None) -> GridMap:
+        """A copy with another occupancy of the same shape and frame."""
+        occupied = np.asarray(occupied, dtype=bool)
+        if occupied.shape != self.shape:
+            raise ValueError(
+                f"{self.name}: new occupancy has shape {occupied.shape}, "
+                f"expected {self.shape}"
+            )
+        return replace(self, occupied=occupied, name=name or self.name)
+
+
+def make_grid(
+    occupied,
+    resolution: float = 1.0,
+    origin: tuple[float, float] = (0.0, 0.0),
+    name: str = "<array>",
+) -> GridMap:
+    """A :class:`GridMap` from any array-like of 0/1 or bools (row 0 = first line)."""
+    return GridMap(np.asarray(occupied).astype(bool), resolution, origin, True, name)
+
+
+def world_to_cell(grid: GridMap, xy) -> np.ndarray:
+    """World points [m] ``[..., 2]`` (x, y) -> int cells ``[..., 2]`` (row, col).
+
+    Uses floor, so a point on a cell edge belongs to the cell with the larger index.
+    No bounds check: see :func:`in_bounds`.
+    """
+    xy = np.asarray(xy, dtype=float)
+    ox, oy = grid.origin
+    col = np.floor((xy[..., 0] - ox) / grid.resolution).astype(np.int64)
+    row = np.floor((xy[..., 1] - oy) / grid.resolution).astype(np.int64)
+    return np.stack([row, col], axis=-1)
+
+
+def cell_to_world(grid: GridMap, cells) -> np.ndarray:
+    """Cells ``[..., 2]`` (row, col) -> world xy [m] ``[..., 2]`` of their centres."""
+    cells = np.asarray(cells, dtype=float)
+    ox, oy = grid.origin
+    x = ox + (cells[..., 1] + 0.5) * grid.resolution
+    y = oy + (cells[..., 0] + 0.5) * grid.resolution
+    return np.stack([x, y], axis=-1)
+
+
+def in_bounds(grid: GridMap, cells) -> np.ndarray:
+    """Bool ``[...]``: whether cells ``[..., 2]`` (row, col) lie inside the map."""
+    cells = np.asarray(cells)
+    r, c = cells[..., 0], cells[..., 1]
+    return (r >= 0) & (r < grid.rows) & (c >= 0) & (c < grid.cols)
+
+
+def is_free(grid: GridMap, cells) -> np.ndarray:
+    """Bool ``[...]``: inside the map and not blocked."""
+    cells = np.asarray(cells, dtype=np.int64)
+    ok = in_bounds(grid, cells)
+    r = np.where(ok, cells[..., 0], 0)
+    c = np.where(ok, cells[..., 1], 0)
+    return ok & ~grid.occupied[r, c]
+
+
+def _distance_to_blocked(occupied: np.ndarray) -> np.ndarray:
+    """Centre-to-centre distance [cells] from each cell to the nearest blocked cell,
+    with a one-cell blocked border around the map (outside is blocked)."""
+    padded = np.pad(occupied, 1, constant_values=True)
+    return ndimage.distance_transform_edt(~padded)[1:-1, 1:-1]
+
+
+def inflate(grid: GridMap, radius: float) -> GridMap:
+    """Block every free cell whose centre lies within ``radius`` [m] of an obstacle.
+
+    A cell is blocked when its :func:`clearance_field` value (distance from its centre
+    to the nearest blocked cell's edge, or the map border) is ``<= radius``, so a robot
+    disc of that radius centred in any remaining free cell touches no blocked cell.
+    ``radius <= 0`` returns the map unchanged.
+    """
+    if radius <= 0:
+        return grid
+    clear = clearance_field(grid)
+    return grid.with_occupancy(grid.occupied | (clear <= radius))
+
+
+def clearance_field(grid: GridMap) -> np.ndarray:
+    """Signed clearance [m] at each cell centre, float32 ``[rows, cols]``.
+
+    For a free cell: the Euclidean distance from its centre to the nearest blocked
+    cell's centre, minus half a cell, i.e. the distance to that cell's near edge (exact
+    for obstacles straight along a row or column, slightly low for diagonal ones).
+    For a blocked cell: minus the same quantity measured to the nearest free cell, so
+    the field crosses zero on obstacle boundaries and bilinear interpolation between
+    centres is continuous. Outside the map counts as blocked. Computed with
+    ``scipy.ndimage.distance_transform_edt``.
+    """
+    res = grid.resolution
+    d_free = _distance_to_blocked(grid.occupied)
+    d_blocked = ndimage.distance_transform_edt(grid.occupied)
+    out = np.where(grid.occupied, -(d_blocked - 0.5), d_free - 0.5) * res
+    return out.astype(np.float32)

@@ -1,0 +1,139 @@
+"""Pytrees and static config shared by the JAX side.
+
+Rule (STYLE.md section 2): anything that may differ between runs, be swept or be tuned
+is an array leaf of a NamedTuple; anything that fixes a shape or a code path is a field
+of a frozen dataclass passed as a static argument. Changing a leaf's value never
+recompiles; changing a config field does.
+
+Units are SI: metres, seconds, radians. Angles are measured from +x toward +y in the
+map frame of :mod:`jaxnav.grid`.
+
+This module imports no jax at run time, so the NumPy planner side may import it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+Array = Any  # jax.Array or np.ndarray; shapes are given in comments.
+
+__all__ = [
+    "RobotParams",
+    "Weights",
+    "State",
+    "Obstacles",
+    "ClearanceMap",
+    "KeyNodes",
+    "DWAConfig",
+]
+
+
+class RobotParams(NamedTuple):
+    """Kinematic limits of one robot (each leaf a scalar for one robot)."""
+
+    v_min: Array  # [m/s] lowest linear velocity (0: no reversing)
+    v_max: Array  # [m/s]
+    w_max: Array  # [rad/s] |w| <= w_max
+    acc_v: Array  # [m/s^2] linear acceleration limit (dynamic window)
+    acc_w: Array  # [rad/s^2] angular acceleration limit (dynamic window)
+    brake_v: Array  # [m/s^2] linear braking deceleration (admissibility, eq. 5)
+    brake_w: Array  # [rad/s^2] angular braking deceleration (admissibility, eq. 5)
+    radius: Array  # [m] robot disc radius
+    safety: Array  # [m] safety distance added to the radius
+    clearance_cap: Array  # [m] the Dist term saturates at this clearance
+
+
+class Weights(NamedTuple):
+    """Evaluation weights of E = alpha Head + beta Vel + gamma Dist + phi Head_smooth."""
+
+    heading: Array  # alpha
+    velocity: Array  # beta
+    clearance: Array  # gamma
+    smooth: Array  # phi (0: traditional DWA)
+
+
+class State(NamedTuple):
+    """Robot state."""
+
+    pose: Array  # [3] x [m], y [m], theta [rad]
+    vel: Array  # [2] v [m/s], w [rad/s]
+
+
+class Obstacles(NamedTuple):
+    """Dynamic disc obstacles, padded to ``DWAConfig.max_obstacles``.
+
+    Positions are at the current time; they are predicted at constant velocity along a
+    rollout. Inactive entries are ignored (their values must still be finite).
+    """
+
+    xy: Array  # [n_obs, 2] [m]
+    vel: Array  # [n_obs, 2] [m/s]
+    radius: Array  # [n_obs] [m]
+    active: Array  # [n_obs] bool
+
+
+class ClearanceMap(NamedTuple):
+    """Static obstacles as a signed clearance field (from ``grid.clearance_field``).
+
+    ``field[row, col]`` is the clearance [m] at the centre of cell (row, col), whose
+    world position is ``origin + (col + 0.5, row + 0.5) * resolution``; lookups are
+    bilinear between centres; outside the map counts as blocked.
+    """
+
+    field: Array  # [rows, cols] float32 [m]
+    origin: Array  # [2] [m]
+    resolution: Array  # [] [m/cell]
+
+
+class KeyNodes(NamedTuple):
+    """Guidance points from the global planner, padded to a fixed count.
+
+    Padding repeats the last valid node (the goal).
+    """
+
+    xy: Array  # [max_nodes, 2] float32 [m]
+    n_valid: Array  # [] int32, >= 1
+
+
+@dataclass(frozen=True)
+class DWAConfig:
+    """What fixes shapes and code paths of the DWA (a static argument).
+
+    The velocity samples are ``n_v x n_w`` points of a ``linspace`` over the dynamic
+    window (eq. 4) clipped to the velocity space (eq. 3); samples outside the limits
+    are masked, never dropped.
+    """
+
+    dt: float = 0.1  # [s] control period and rollout step
+    predict_time: float = 3.0  # [s] rollout horizon
+    n_v: int = 3  # linear velocity samples
+    n_w: int = 21  # angular velocity samples
+    max_obstacles: int = 4  # dynamic obstacle slots
+    normalize: str = "sum"  # "sum" (Fox et al.) or "minmax"
+
+    @property
+    def horizon(self) -> int:
+        """Rollout steps T = round(predict_time / dt)."""
+        return int(round(self.predict_time / self.dt))
+
+    @property
+    def n_samples(self) -> int:
+        return self.n_v * self.n_w
+
+    def __post_init__(self):
+        if self.dt <= 0 or self.predict_time < self.dt:
+            raise ValueError(
+                f"DWAConfig: need dt > 0 and predict_time >= dt, got dt={self.dt}, "
+                f"predict_time={self.predict_time}"
+            )
+        if self.n_v < 1 or self.n_w < 1 or self.max_obstacles < 1:
+            raise ValueError(
+                f"DWAConfig: n_v, n_w, max_obstacles must be >= 1, got "
+                f"{self.n_v}, {self.n_w}, {self.max_obstacles}"
+            )
+        if self.normalize not in ("sum", "minmax"):
+            raise ValueError(
+                f"DWAConfig.normalize must be 'sum' or 'minmax', got "
+                f"{self.normalize!r}"
+            )

@@ -1,0 +1,32 @@
+"""Shared test fixtures. No module-level state, no calls at import beyond config."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=1")
+
+SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+
+
+@pytest.fixture(scope="session")
+def shared_data() -> Path:
+    """../shared/data, or skip the test when it is absent."""
+    if not SHARED_DATA.is_dir():
+        pytest.skip(f"shared benchmark data not found at {SHARED_DATA}")
+    return SHARED_DATA
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _jax_strict_config():
+    """Rank promotion raises (equinox, diffrax), if jax is importable."""
+    try:
+        import jax
+    except ImportError:  # the NumPy side does not need it
+        yield
+        return
+    jax.config.update("jax_numpy_rank_promotion", "raise")
+    yield
