@@ -31,6 +31,7 @@ from scipy import ndimage
 
 __all__ = [
     "GridMap",
+    "MapFormatError",
     "make_grid",
     "world_to_cell",
     "cell_to_world",
@@ -39,6 +40,13 @@ __all__ = [
     "inflate",
     "clearance_field",
 ]
+
+
+class MapFormatError(ValueError):
+    """A map or scenario file (or inline map) that cannot be read.
+
+    The message names the file, the line number or YAML key, and the offending value.
+    """
 
 
 @dataclass(frozen=True, eq=False)
@@ -193,11 +201,15 @@ def clearance_field(grid: GridMap) -> np.ndarray:
     for obstacles straight along a row or column, slightly low for diagonal ones).
     For a blocked cell: minus the same quantity measured to the nearest free cell, so
     the field crosses zero on obstacle boundaries and bilinear interpolation between
-    centres is continuous. Outside the map counts as blocked. Computed with
+    centres is continuous. Outside the map counts as blocked. A map with no free cell
+    gets ``-(rows + cols - 0.5) * res`` everywhere. Computed with
     ``scipy.ndimage.distance_transform_edt``.
     """
     res = grid.resolution
     d_free = _distance_to_blocked(grid.occupied)
-    d_blocked = ndimage.distance_transform_edt(grid.occupied)
+    if grid.occupied.all():  # no free cell to measure to (scipy would return junk)
+        d_blocked = np.full(grid.shape, float(grid.rows + grid.cols))
+    else:
+        d_blocked = ndimage.distance_transform_edt(grid.occupied)
     out = np.where(grid.occupied, -(d_blocked - 0.5), d_free - 0.5) * res
     return out.astype(np.float32)

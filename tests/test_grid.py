@@ -1,0 +1,171 @@
+"""The map type, coordinate conversions, inflation and the clearance field."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from jaxnav.grid import (
+    GridMap,
+    cell_to_world,
+    clearance_field,
+    in_bounds,
+    inflate,
+    is_free,
+    make_grid,
+    world_to_cell,
+)
+
+ROOM = np.array(
+    [
+        [0, 0, 0, 0, 0, 0],
+        [0, 1, 1, 0, 0, 0],
+        [0, 0, 0, 0, 1, 0],
+        [0, 0, 0, 0, 0, 0],
+        [1, 0, 0, 0, 0, 0],
+    ],
+    dtype=bool,
+)
+
+
+def _brute_clearance(occupied: np.ndarray, res: float) -> np.ndarray:
+    """Reference: centre-to-centre distances by brute force, with a one-cell blocked
+    ring around the map, minus half a cell; negative inside obstacles."""
+    rows, cols = occupied.shape
+    padded = np.pad(occupied, 1, constant_values=True)
+    centres = np.argwhere(np.ones_like(padded)).astype(float)
+    blocked = centres[padded.ravel()]
+    free = centres[~padded.ravel()]
+    out = np.zeros((rows, cols))
+    for r in range(rows):
+        for c in range(cols):
+            p = np.array([r + 1.0, c + 1.0])
+            if occupied[r, c]:
+                d = np.min(np.hypot(*(free - p).T)) if len(free) else rows + cols
+                out[r, c] = -(d - 0.5)
+            else:
+                out[r, c] = np.min(np.hypot(*(blocked - p).T)) - 0.5
+    return out * res
+
+
+def test_gridmap_copies_and_freezes_occupancy():
+    src = ROOM.copy()
+    grid = GridMap(src, resolution=0.5, origin=(1, 2))
+    src[0, 0] = True
+    assert not grid.occupied[0, 0]
+    with pytest.raises(ValueError):
+        grid.occupied[0, 0] = True
+    assert grid.shape == (5, 6) and (grid.rows, grid.cols) == (5, 6)
+    assert grid.origin == (1.0, 2.0)
+    assert grid.extent == (1.0, 4.0, 2.0, 4.5)
+
+
+@pytest.mark.parametrize(
+    "kw", [{"occupied": np.zeros((0, 3))}, {"occupied": np.zeros(3)}, {"resolution": 0}]
+)
+def test_gridmap_rejects_bad_shape_and_resolution(kw):
+    args = {"occupied": ROOM, "resolution": 1.0} | kw
+    with pytest.raises(ValueError, match="<array>"):
+        GridMap(**args)
+
+
+def test_with_occupancy_keeps_frame_and_checks_shape():
+    grid = GridMap(ROOM, resolution=0.2, origin=(-1.0, 3.0), y_down=False)
+    other = grid.with_occupancy(~ROOM)
+    assert other.resolution == 0.2 and other.origin == (-1.0, 3.0) and not other.y_down
+    np.testing.assert_array_equal(other.occupied, ~ROOM)
+    with pytest.raises(ValueError, match="shape"):
+        grid.with_occupancy(ROOM[:2])
+
+
+def test_cell_centres_follow_the_documented_convention():
+    grid = GridMap(ROOM, resolution=0.5, origin=(2.0, -1.0))
+    # cell (row 3, col 1): x = 2 + 1.5 * 0.5, y = -1 + 3.5 * 0.5
+    np.testing.assert_allclose(cell_to_world(grid, (3, 1)), (2.75, 0.75))
+    assert tuple(world_to_cell(grid, (2.75, 0.75))) == (3, 1)
+    # cell edges belong to the larger index; the origin is the corner of (0, 0)
+    assert tuple(world_to_cell(grid, (2.0, -1.0))) == (0, 0)
+    assert tuple(world_to_cell(grid, (2.5, -0.5))) == (1, 1)
+    assert tuple(world_to_cell(grid, (1.99, -1.01))) == (-1, -1)
+
+
+@settings(deadline=None, max_examples=50)
+@given(
+    rows=st.integers(0, 40),
+    cols=st.integers(0, 40),
+    res=st.sampled_from([0.03, 0.05, 0.1, 0.25, 1.0]),
+    ox=st.floats(-50, 50),
+    oy=st.floats(-50, 50),
+)
+def test_world_to_cell_inverts_cell_to_world(rows, cols, res, ox, oy):
+    grid = GridMap(np.zeros((41, 41), bool), resolution=res, origin=(ox, oy))
+    assert tuple(world_to_cell(grid, cell_to_world(grid, (rows, cols)))) == (rows, cols)
+
+
+def test_in_bounds_and_is_free_treat_outside_as_blocked():
+    grid = make_grid(ROOM)
+    cells = np.array([[0, 0], [1, 1], [-1, 0], [0, 6], [5, 0], [4, 5]])
+    assert in_bounds(grid, cells).tolist() == [True, True, False, False, False, True]
+    assert is_free(grid, cells).tolist() == [True, False, False, False, False, True]
+
+
+@pytest.mark.parametrize("res", [1.0, 0.05])
+def test_clearance_matches_brute_force(res):
+    grid = make_grid(ROOM)
+    grid = GridMap(grid.occupied, resolution=res)
+    np.testing.assert_allclose(
+        clearance_field(grid), _brute_clearance(ROOM, res), rtol=1e-6, atol=1e-6
+    )
+    assert clearance_field(grid).dtype == np.float32
+
+
+@settings(deadline=None, max_examples=30)
+@given(occ=arrays(bool, st.tuples(st.integers(1, 7), st.integers(1, 7))))
+def test_clearance_matches_brute_force_on_random_maps(occ):
+    np.testing.assert_allclose(
+        clearance_field(make_grid(occ)), _brute_clearance(occ, 1.0), atol=1e-5
+    )
+
+
+def test_clearance_counts_the_map_border_as_blocked():
+    clear = clearance_field(GridMap(np.zeros((5, 7), bool), resolution=0.1))
+    # distance from each centre to the nearest map edge
+    r, c = np.mgrid[0:5, 0:7]
+    edge = np.minimum.reduce([r + 0.5, 5 - r - 0.5, c + 0.5, 7 - c - 0.5]) * 0.1
+    np.testing.assert_allclose(clear, edge, atol=1e-6)
+
+
+def test_clearance_of_fully_blocked_map_is_finite_and_negative():
+    clear = clearance_field(make_grid(np.ones((2, 3))))
+    assert np.all(np.isfinite(clear)) and np.all(clear < 0)
+
+
+def test_inflate_radius_zero_returns_the_map_unchanged():
+    grid = make_grid(ROOM)
+    np.testing.assert_array_equal(inflate(grid, 0.0).occupied, ROOM)
+    np.testing.assert_array_equal(inflate(grid, -1.0).occupied, ROOM)
+
+
+def test_inflate_blocks_cells_within_radius_of_obstacles_and_border():
+    grid = GridMap(ROOM, resolution=0.5)
+    out = inflate(grid, 0.25)  # exactly half a cell: every cell touching a wall
+    ref = _brute_clearance(ROOM, 0.5) <= 0.25 + 1e-9
+    np.testing.assert_array_equal(out.occupied, ROOM | ref)
+    assert out.occupied[0].all() and out.occupied[:, 0].all()  # border rows
+    assert out.resolution == 0.5
+    big = inflate(GridMap(np.zeros((9, 9), bool)), 4.0)
+    assert big.occupied.sum() == 80 and not big.occupied[4, 4]
+
+
+def test_inflate_is_monotone_in_radius():
+    grid = GridMap(np.pad(ROOM, 3), resolution=0.1)
+    prev = grid.occupied
+    for radius in np.linspace(0.0, 0.6, 13):
+        cur = inflate(grid, float(radius)).occupied
+        assert np.all(cur >= prev)  # never frees a cell
+        assert np.all(cur >= grid.occupied)
+        prev = cur
+    assert prev.sum() > grid.occupied.sum()
