@@ -1,0 +1,397 @@
+"""The A* family on occupancy grids: traditional and the paper's improved A* (NumPy).
+
+Graph: 8-connected cells, a straight step costs 1 and a diagonal step sqrt(2) (times
+the resolution, so all lengths are metres). By default a diagonal step needs both
+orthogonally adjacent cells free (no corner cutting: the MovingAI rule); with
+``corner_cutting=True`` it needs only its target free.
+
+Traditional A*: F = G + H with the Euclidean H. Improved A* switches on, each on its own
+(:class:`AStarOptions`):
+
+1. direction pruning: of the 8 neighbours keep the 5 whose move direction deviates
+   least from the direction current -> goal (see :func:`kept_directions`);
+2. a dynamic heuristic weight F = G + w(K) H, K = D/S (:class:`HeuristicWeight`);
+3. key-node extraction (:mod:`jaxnav.keynodes`).
+
+Completeness: when the pruned search exhausts its open list, the search is redone with
+all 8 neighbours and the result says ``fallback=True``.
+
+Implementation: flat cell indices ``i = row * cols + col``; g in a Python list, closed
+flags and parent directions in bytearrays (O(cells) memory, no per-node objects);
+heapq entries ``(f, h, i)`` with lazy deletion (ties on f prefer the node nearer the
+goal, then the lower index). The legal moves of every cell are precomputed with NumPy
+as an 8-bit mask, so the inner loop only tests the closed flag. This module never
+imports jax.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import time
+import weakref
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from jaxnav import keynodes
+from jaxnav.grid import GridMap, cell_to_world, world_to_cell
+
+__all__ = [
+    "HeuristicWeight",
+    "AStarOptions",
+    "PlanResult",
+    "planner_options",
+    "plan",
+    "plan_xy",
+    "kept_directions",
+    "DIRECTIONS",
+]
+
+SQRT2 = math.sqrt(2.0)
+
+# Neighbour k = 0..7 at angle k * 45 deg, counterclockwise from +x toward +y
+# (x = col, y = row): (d_row, d_col).
+DIRECTIONS: tuple[tuple[int, int], ...] = (
+    (0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1),
+)  # fmt: skip
+_N_KEEP = 5  # neighbours kept by direction pruning
+
+
+@dataclass(frozen=True)
+class HeuristicWeight:
+    """The weight family w(K) of F = G + w(K) H, with K = D / S in [0, ~1].
+
+    Attributes:
+        kind: ``"none"`` (w = 1), ``"constant"`` (w = lam), ``"exp"`` (w = exp(lam K),
+            the paper with lam = 1) or ``"linear"`` (w = 1 + lam K).
+        lam: the family's parameter.
+    """
+
+    kind: str = "none"
+    lam: float = 1.0
+
+    def __post_init__(self):
+        if self.kind not in ("none", "constant", "exp", "linear"):
+            raise ValueError(
+                f"HeuristicWeight.kind must be none|constant|exp|linear, got "
+                f"{self.kind!r}"
+            )
+        if not math.isfinite(self.lam):
+            raise ValueError(f"HeuristicWeight.lam must be finite, got {self.lam!r}")
+
+    def __call__(self, k: float) -> float:
+        """w(K) for K = D / S (distance to goal over start-goal distance)."""
+        if self.kind == "none":
+            return 1.0
+        if self.kind == "constant":
+            return float(self.lam)
+        if self.kind == "exp":
+            return math.exp(self.lam * k)
+        return 1.0 + self.lam * k
+
+
+@dataclass(frozen=True)
+class AStarOptions:
+    """Which improvements are on (a frozen, hashable config).
+
+    Attributes:
+        prune: direction pruning to 5 of 8 neighbours (with fallback).
+        weight: the heuristic weight family.
+        key_nodes: line-of-sight pruning of the path. Off: the key nodes are the cell
+            path with collinear cells removed (same geometry as the cell path).
+        corner_cutting: allow a diagonal step past a blocked orthogonal neighbour.
+        margin: clearance [m] required by the line-of-sight test (robot radius).
+    """
+
+    prune: bool = False
+    weight: HeuristicWeight = field(default_factory=HeuristicWeight)
+    key_nodes: bool = False
+    corner_cutting: bool = False
+    margin: float = 0.0
+
+    @classmethod
+    def traditional(cls) -> AStarOptions:
+        """F = G + H, all 8 neighbours, the cell path as is."""
+        return cls()
+
+    @classmethod
+    def improved(
+        cls,
+        prune: bool = True,
+        weight: HeuristicWeight | None = None,
+        key_nodes: bool = True,
+        margin: float = 0.0,
+    ) -> AStarOptions:
+        """The paper's improved A*: pruning, w = exp(K), key nodes (each switchable)."""
+        if weight is None:
+            weight = HeuristicWeight("exp", 1.0)
+        return cls(prune=prune, weight=weight, key_nodes=key_nodes, margin=margin)
+
+
+def planner_options(name: str) -> AStarOptions:
+    """Options of a named planner: ``"traditional"`` or ``"improved"``."""
+    if name == "traditional":
+        return AStarOptions.traditional()
+    if name == "improved":
+        return AStarOptions.improved()
+    raise ValueError(f"unknown planner {name!r} (expected traditional or improved)")
+
+
+@dataclass(frozen=True, eq=False)
+class PlanResult:
+    """What :func:`plan` found.
+
+    Attributes:
+        success: whether a path was found.
+        reason: ``""`` on success, else why not (``"start out of bounds"``,
+            ``"goal out of bounds"``, ``"start blocked"``, ``"goal blocked"``,
+            ``"unreachable"``).
+        cells: int ``[n, 2]`` (row, col) cell path, start to goal (``[0, 2]`` on
+            failure).
+        xy: float ``[n, 2]`` world centres of ``cells`` [m].
+        key_cells: int ``[k, 2]`` key nodes (first = start, last = goal).
+        key_xy: float ``[k, 2]`` their world centres [m].
+        length: Euclidean length of the final path (the key-node polyline) [m];
+            ``inf`` on failure.
+        cell_length: length of the cell path [m]; ``inf`` on failure.
+        turns: interior vertices of the final path where the direction changes.
+        expanded: nodes expanded (both searches when it fell back).
+        time_s: wall time of the whole call [s].
+        fallback: the pruned search failed and was redone with all 8 neighbours.
+    """
+
+    success: bool
+    reason: str
+    cells: np.ndarray
+    xy: np.ndarray
+    key_cells: np.ndarray
+    key_xy: np.ndarray
+    length: float
+    cell_length: float
+    turns: int
+    expanded: int
+    time_s: float
+    fallback: bool = False
+
+
+def kept_directions(d_row: int, d_col: int) -> tuple[int, ...]:
+    """Reference rule of direction pruning: the 5 neighbour indices kept.
+
+    The neighbours (see :data:`DIRECTIONS`) are sorted by the angle between their move
+    direction and the vector ``(d_col, d_row)`` = goal - current in (x, y), ties by the
+    lower neighbour index (counterclockwise from +x); the first 5 are kept. For integer
+    offsets no tie reaches the 5th place (that needs an angle of 22.5 deg + k 45 deg,
+    whose tangent is irrational), so the kept set is always the arc of 5 around the
+    nearest direction. ``(0, 0)`` counts as +x (the search never prunes at the goal).
+    """
+    theta = math.atan2(d_row, d_col)
+    devs = []
+    for k in range(8):
+        dev = abs((k * math.pi / 4 - theta + math.pi) % (2 * math.pi) - math.pi)
+        devs.append((round(dev, 12), k))
+    return tuple(sorted(k for _, k in sorted(devs)[:_N_KEEP]))
+
+
+def _nearest_direction(d_row: int, d_col: int) -> int:
+    """Index of the neighbour direction nearest to ``(d_col, d_row)`` (x, y); the
+    5 kept by pruning are this one +-2. Inlined in :func:`_search`."""
+    return math.floor(math.atan2(d_row, d_col) * (4.0 / math.pi) + 0.5) & 7
+
+
+def _arc_mask(k: int) -> int:
+    """Bit mask of the 5 directions k-2 .. k+2 (mod 8)."""
+    return sum(1 << ((k + j) % 8) for j in range(-2, 3))
+
+
+_ARC_MASKS = tuple(_arc_mask(k) for k in range(8))
+
+
+def _move_table(cols: int) -> tuple[tuple[tuple[int, float, int, int, int], ...], ...]:
+    """For each 8-bit legal-move mask, the tuple of moves
+    ``(index offset, cost [cells], direction, d_row, d_col)``."""
+    moves = [
+        (dr * cols + dc, SQRT2 if dr and dc else 1.0, k, dr, dc)
+        for k, (dr, dc) in enumerate(DIRECTIONS)
+    ]
+    return tuple(tuple(m for m in moves if mask >> m[2] & 1) for mask in range(256))
+
+
+def _legal_moves(occupied: np.ndarray, corner_cutting: bool) -> bytes:
+    """Flat uint8 mask per cell: bit k set when move k from that free cell is legal."""
+    rows, cols = occupied.shape
+    free = np.pad(~occupied, 1, constant_values=False)
+
+    def at(dr, dc):
+        return free[1 + dr : 1 + dr + rows, 1 + dc : 1 + dc + cols]
+
+    mask = np.zeros((rows, cols), np.uint8)
+    for k, (dr, dc) in enumerate(DIRECTIONS):
+        ok = at(dr, dc).copy()
+        if dr and dc and not corner_cutting:
+            ok &= at(dr, 0) & at(0, dc)
+        mask |= ok.astype(np.uint8) << k
+    mask[occupied] = 0
+    return mask.tobytes()
+
+
+_PREPARED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _prepare(grid: GridMap, corner_cutting: bool):
+    """Legal-move masks and the move table, cached per (read-only) grid object."""
+    per_grid = _PREPARED.setdefault(grid, {})
+    if corner_cutting not in per_grid:
+        per_grid[corner_cutting] = (
+            _legal_moves(grid.occupied, corner_cutting),
+            _move_table(grid.cols),
+        )
+    return per_grid[corner_cutting]
+
+
+def _search(moves, table, rows, cols, start, goal, prune, weight):
+    """One A* search in cell units. Returns (parent-direction bytearray or None,
+    nodes expanded)."""
+    n = rows * cols
+    g = [math.inf] * n
+    closed = bytearray(n)
+    pdir = bytearray(n)
+    gr, gc = divmod(goal, cols)
+    sr, sc = divmod(start, cols)
+    s_dist = math.hypot(gr - sr, gc - sc)
+    wfun = None if weight.kind == "none" else weight
+    arcs = _ARC_MASKS
+    pop, push, sqrt, atan2, floor = (
+        heapq.heappop, heapq.heappush, math.sqrt, math.atan2, math.floor,
+    )  # fmt: skip
+    quarter = 4.0 / math.pi
+    h0 = s_dist * (wfun(1.0) if wfun is not None else 1.0)
+    g[start] = 0.0
+    heap = [(h0, s_dist, start)]
+    expanded = 0
+    while heap:
+        _, _, cur = pop(heap)
+        if closed[cur]:
+            continue
+        closed[cur] = 1
+        expanded += 1
+        if cur == goal:
+            return pdir, expanded
+        r, c = divmod(cur, cols)
+        dy = gr - r
+        dx = gc - c
+        if prune:
+            k = floor(atan2(dy, dx) * quarter + 0.5) & 7  # _nearest_direction
+            nbrs = table[moves[cur] & arcs[k]]
+        else:
+            nbrs = table[moves[cur]]
+        gcur = g[cur]
+        for off, cost, d, dr, dc in nbrs:
+            nb = cur + off
+            if closed[nb]:
+                continue
+            ng = gcur + cost
+            if ng < g[nb]:
+                g[nb] = ng
+                pdir[nb] = d
+                ey = dy - dr
+                ex = dx - dc
+                h = sqrt(ex * ex + ey * ey)
+                if wfun is None:
+                    push(heap, (ng + h, h, nb))
+                else:
+                    push(heap, (ng + wfun(h / s_dist) * h, h, nb))
+    return None, expanded
+
+
+def _walk_back(pdir: bytearray, cols: int, start: int, goal: int) -> np.ndarray:
+    """Cell path (row, col) from the parent directions, start to goal."""
+    back = [dr * cols + dc for dr, dc in DIRECTIONS]
+    path = [goal]
+    cur = goal
+    while cur != start:
+        cur -= back[pdir[cur]]
+        path.append(cur)
+    idx = np.array(path[::-1], dtype=np.int64)
+    return np.stack([idx // cols, idx % cols], axis=1)
+
+
+def _check_endpoint(grid: GridMap, cell, what: str) -> str:
+    r, c = int(cell[0]), int(cell[1])
+    if not (0 <= r < grid.rows and 0 <= c < grid.cols):
+        return f"{what} out of bounds"
+    if grid.occupied[r, c]:
+        return f"{what} blocked"
+    return ""
+
+
+def _failure(reason: str, expanded: int, t0: float, fallback: bool) -> PlanResult:
+    empty_i = np.zeros((0, 2), np.int64)
+    empty_f = np.zeros((0, 2), float)
+    return PlanResult(
+        False, reason, empty_i, empty_f, empty_i, empty_f, math.inf, math.inf, 0,
+        expanded, time.perf_counter() - t0, fallback,
+    )  # fmt: skip
+
+
+def plan(grid: GridMap, start, goal, options: AStarOptions | None = None) -> PlanResult:
+    """Plan from cell ``start`` to cell ``goal``, both ``(row, col)``.
+
+    Args:
+        grid: the map.
+        start: start cell ``(row, col)``.
+        goal: goal cell ``(row, col)``.
+        options: which improvements are on (default: traditional A*).
+
+    Returns:
+        A :class:`PlanResult`; ``success=False`` with a ``reason`` when there is no
+        path or an endpoint is out of bounds or blocked. Never raises for those.
+    """
+    t0 = time.perf_counter()
+    options = options or AStarOptions.traditional()
+    for cell, what in ((start, "start"), (goal, "goal")):
+        reason = _check_endpoint(grid, cell, what)
+        if reason:
+            return _failure(reason, 0, t0, False)
+    rows, cols = grid.shape
+    s = int(start[0]) * cols + int(start[1])
+    e = int(goal[0]) * cols + int(goal[1])
+    moves, table = _prepare(grid, options.corner_cutting)
+    pdir, expanded = _search(
+        moves, table, rows, cols, s, e, options.prune, options.weight
+    )
+    fallback = False
+    if pdir is None and options.prune:
+        fallback = True
+        pdir, more = _search(moves, table, rows, cols, s, e, False, options.weight)
+        expanded += more
+    if pdir is None:
+        return _failure("unreachable", expanded, t0, fallback)
+    cells = _walk_back(pdir, cols, s, e)
+    res = grid.resolution
+    cell_length = keynodes.polyline_length(cells) * res
+    if options.key_nodes:
+        key_cells = keynodes.extract_key_nodes(grid, cells, options.margin)
+    else:
+        key_cells = keynodes.remove_collinear(cells)
+    return PlanResult(
+        success=True,
+        reason="",
+        cells=cells,
+        xy=cell_to_world(grid, cells),
+        key_cells=key_cells,
+        key_xy=cell_to_world(grid, key_cells),
+        length=keynodes.polyline_length(key_cells) * res,
+        cell_length=cell_length,
+        turns=len(keynodes.turning_points(key_cells)),
+        expanded=expanded,
+        time_s=time.perf_counter() - t0,
+        fallback=fallback,
+    )
+
+
+def plan_xy(grid: GridMap, start_xy, goal_xy, options: AStarOptions | None = None):
+    """:func:`plan` between world points ``(x, y)`` [m], each snapped to its cell."""
+    start = world_to_cell(grid, np.asarray(start_xy, float))
+    goal = world_to_cell(grid, np.asarray(goal_xy, float))
+    return plan(grid, tuple(start), tuple(goal), options)

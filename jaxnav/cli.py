@@ -1,0 +1,246 @@
+"""The ``jaxnav`` command: parse, call the library, print; no logic of its own.
+
+Each subcommand is a pair ``_add_<cmd>(subparsers)`` / ``_cmd_<cmd>(args) -> int``
+registered in :data:`COMMANDS`. Bad input (unreadable files, bad coordinates, a
+blocked start) exits with status 2 and one line ``jaxnav: error: ...`` on stderr.
+Coordinates on the command line are cells ``X,Y`` = ``(col, line)``, as in MovingAI
+``.scen`` files.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+from collections.abc import Callable
+
+from jaxnav import astar, mapio
+
+__all__ = ["main", "COMMANDS"]
+
+PLANNERS = ("traditional", "improved")
+
+
+class _UsageError(ValueError):
+    """A command-line error (reported like any bad input: one line, status 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line instead of usage + message
+        raise _UsageError(f"{self.prog}: {message}")
+
+
+def _cell(text: str) -> tuple[int, int]:
+    """``"X,Y"`` -> ``(x, y)`` cell (col, line)."""
+    parts = text.split(",")
+    try:
+        x, y = (int(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected cell X,Y (two integers), got {text!r}"
+        ) from None
+    return x, y
+
+
+def _num(value: float) -> float | None:
+    """JSON-safe float: non-finite (failed plans) -> null."""
+    return float(value) if math.isfinite(value) else None
+
+
+def _pair(xy) -> str:
+    return f"{xy[0]},{xy[1]}"
+
+
+def _xy_list(cells) -> list[list[int]]:
+    """(row, col) cells -> [[x, y], ...] (col, line)."""
+    return [[int(c), int(r)] for r, c in cells]
+
+
+# ------------------------------------------------------------------------- plan
+
+
+def _add_plan(subparsers) -> None:
+    p = subparsers.add_parser("plan", help="plan one path on a map")
+    p.add_argument("map", help="a map file (.map, .yaml, .npy, .txt, .png) or built-in")
+    p.add_argument("--start", type=_cell, required=True, metavar="X,Y")
+    p.add_argument("--goal", type=_cell, required=True, metavar="X,Y")
+    p.add_argument("--planner", choices=PLANNERS, default="improved")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--plot", metavar="FILE.png", help="write a figure of the plan")
+
+
+def _cmd_plan(args) -> int:
+    grid = mapio.load_map(args.map)
+    start, goal = args.start[::-1], args.goal[::-1]  # (x, y) -> (row, col)
+    res = astar.plan(grid, start, goal, astar.planner_options(args.planner))
+    if res.reason and res.reason != "unreachable":
+        point = args.start if res.reason.startswith("start") else args.goal
+        raise ValueError(
+            f"{grid.name}: {res.reason}: cell {point[0]},{point[1]} "
+            f"(map is {grid.cols}x{grid.rows})"
+        )
+    if args.plot:
+        from jaxnav.plot import plot_plan  # matplotlib only when asked for
+
+        plot_plan(grid, res, args.plot)
+    if args.json:
+        out = {
+            "map": grid.name,
+            "planner": args.planner,
+            "start": list(args.start),
+            "goal": list(args.goal),
+            "success": res.success,
+            "reason": res.reason,
+            "length": _num(res.length),
+            "cell_length": _num(res.cell_length),
+            "turns": res.turns,
+            "expanded": res.expanded,
+            "time_s": res.time_s,
+            "fallback": res.fallback,
+            "cells": _xy_list(res.cells),
+            "key_nodes": _xy_list(res.key_cells),
+            "key_xy": res.key_xy.tolist(),
+        }
+        print(json.dumps(out))
+    else:
+        print(f"map      {grid.name} ({grid.cols}x{grid.rows}, {grid.resolution} m)")
+        print(f"planner  {args.planner}")
+        if res.success:
+            keys = " ".join(f"{x},{y}" for x, y in _xy_list(res.key_cells))
+            print(f"length   {res.length:.6f} m (cell path {res.cell_length:.6f} m)")
+            print(f"turns    {res.turns}")
+            print(f"key      {keys}")
+        else:
+            print(f"no path  {res.reason}")
+        print(f"expanded {res.expanded}{' (fallback)' if res.fallback else ''}")
+        print(f"time     {res.time_s * 1e3:.3f} ms")
+        if args.plot:
+            print(f"plot     {args.plot}")
+    return 0 if res.success else 1
+
+
+# ------------------------------------------------------------------------- scen
+
+
+def _add_scen(subparsers) -> None:
+    p = subparsers.add_parser("scen", help="run every problem of a MovingAI .scen")
+    p.add_argument("map", help="the scenario's map (file or built-in name)")
+    p.add_argument("scen", help="a MovingAI .scen file")
+    p.add_argument("--planner", choices=PLANNERS, default="traditional")
+    p.add_argument("--limit", type=int, metavar="N", help="only the first N problems")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _cmd_scen(args) -> int:
+    grid = mapio.load_map(args.map)
+    problems = mapio.read_scen(args.scen)
+    if args.limit is not None:
+        if args.limit < 0:
+            raise ValueError(f"--limit must be >= 0, got {args.limit}")
+        problems = problems[: args.limit]
+    options = astar.planner_options(args.planner)
+    results = []
+    for i, p in enumerate(problems):
+        if (p.width, p.height) != (grid.cols, grid.rows):
+            raise ValueError(
+                f"{args.scen}: problem {i + 1} is for a {p.width}x{p.height} map, "
+                f"but {grid.name} is {grid.cols}x{grid.rows}"
+            )
+        res = astar.plan(grid, p.start[::-1], p.goal[::-1], options)
+        results.append(
+            {
+                "start": list(p.start),
+                "goal": list(p.goal),
+                "optimal": p.optimal,
+                "length": _num(res.length),
+                "success": res.success,
+                "expanded": res.expanded,
+                "time_s": res.time_s,
+                "turns": res.turns,
+            }
+        )
+    summary = _scen_summary(results, args.planner)
+    if args.json:
+        print(json.dumps({"map": grid.name, "scen": str(args.scen),
+                          "results": results, "summary": summary}))  # fmt: skip
+    else:
+        print(f"{'#':>5} {'start':>11} {'goal':>11} {'optimal':>12} {'length':>12} "
+              f"{'ok':>3} {'expanded':>9} {'time_ms':>9} {'turns':>5}")  # fmt: skip
+        for i, r in enumerate(results):
+            length = "-" if r["length"] is None else f"{r['length']:.6f}"
+            print(
+                f"{i + 1:>5} {_pair(r['start']):>11} "
+                f"{_pair(r['goal']):>11} {r['optimal']:>12.6f} "
+                f"{length:>12} {'yes' if r['success'] else 'no':>3} "
+                f"{r['expanded']:>9} {r['time_s'] * 1e3:>9.3f} {r['turns']:>5}"
+            )
+        print(" ".join(f"{k}={v}" for k, v in summary.items()))
+    return 0
+
+
+def _scen_summary(results: list[dict], planner: str) -> dict:
+    """Counts, mismatches against the listed optimum (traditional only) and times."""
+    solved = [r for r in results if r["success"]]
+    times = [r["time_s"] for r in results]
+    ratios = [r["length"] / r["optimal"] for r in solved if r["optimal"] > 0]
+    mismatches = None
+    if planner == "traditional":
+        mismatches = sum(
+            not r["success"]
+            or not math.isclose(r["length"], r["optimal"], rel_tol=1e-5, abs_tol=1e-6)
+            for r in results
+        )
+    return {
+        "planner": planner,
+        "problems": len(results),
+        "solved": len(solved),
+        "failed": len(results) - len(solved),
+        "mismatches": mismatches,
+        "mean_length_ratio": sum(ratios) / len(ratios) if ratios else None,
+        "mean_time_s": sum(times) / len(times) if times else None,
+        "total_time_s": sum(times),
+        "mean_expanded": (
+            sum(r["expanded"] for r in results) / len(results) if results else None
+        ),
+    }
+
+
+# ---------------------------------------------------------------------- driver
+
+COMMANDS: list[tuple[str, Callable, Callable]] = [
+    ("plan", _add_plan, _cmd_plan),
+    ("scen", _add_scen, _cmd_scen),
+]
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="jaxnav", description="Improved A* + DWA path planning (jaxnav)."
+    )
+    subparsers = parser.add_subparsers(dest="command", required=True, metavar="CMD")
+    for _, add, _ in COMMANDS:
+        add(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit status (0 ok, 1 no path, 2 bad input)."""
+    try:
+        args = _parser().parse_args(argv)
+        run = {name: cmd for name, _, cmd in COMMANDS}[args.command]
+        return run(args)
+    except BrokenPipeError:  # e.g. piped into head: stop quietly
+        sys.stdout = open(os.devnull, "w")  # as the Python docs advise
+        return 1
+    except (ValueError, OSError) as err:
+        message = str(err).strip().splitlines()[0] if str(err).strip() else repr(err)
+        if isinstance(err, _UsageError) and message.startswith("jaxnav"):
+            message = message.split(": ", 1)[-1]
+        print(f"jaxnav: error: {message}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

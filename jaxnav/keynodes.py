@@ -1,0 +1,246 @@
+"""Key-node extraction from a cell path, exact segment tests, and ``pad_key_nodes``.
+
+Geometry is in cell units: cell ``(row r, col c)`` is the closed square
+``[c, c+1] x [r, r+1]`` in (x, y), and a path vertex is a cell centre
+``(c + 0.5, r + 0.5)``. :func:`segment_free` is exact and conservative: a segment is
+blocked iff the closed segment meets the closed square of a blocked cell (so touching
+a blocked corner, or passing through the corner shared by two diagonally adjacent
+blocked cells, is blocked) or an endpoint lies outside the map. Every legal A* step (no
+corner cutting) is free under this test, so line-of-sight pruning can always fall back
+to consecutive path vertices.
+
+This module never imports jax; :func:`pad_key_nodes` returns NumPy arrays in the
+:class:`jaxnav.types.KeyNodes` pytree, the one object that crosses to the JAX side.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from jaxnav.grid import GridMap, inflate
+from jaxnav.types import KeyNodes
+
+__all__ = [
+    "remove_collinear",
+    "segment_free",
+    "los_prune",
+    "extract_key_nodes",
+    "turning_points",
+    "polyline_length",
+    "pad_key_nodes",
+]
+
+
+def _as_cells(cells) -> np.ndarray:
+    cells = np.asarray(cells)
+    if cells.ndim != 2 or cells.shape[1] != 2:
+        raise ValueError(f"cells must have shape [n, 2], got {cells.shape}")
+    return cells.astype(np.int64)
+
+
+def _dedupe(points: np.ndarray) -> np.ndarray:
+    """Drop consecutive repeated points."""
+    if len(points) < 2:
+        return points
+    keep = np.ones(len(points), bool)
+    keep[1:] = np.any(points[1:] != points[:-1], axis=1)
+    return points[keep]
+
+
+def turning_points(points, rtol: float = 1e-9) -> np.ndarray:
+    """Indices of the interior vertices where the direction changes.
+
+    Args:
+        points: ``[n, 2]`` polyline vertices (cells or metres); consecutive duplicates
+            are ignored.
+        rtol: two segments are collinear when ``|cross| <= rtol * |a| |b|`` and they
+            point the same way (exact for integer input).
+
+    Returns:
+        int ``[t]`` indices into the de-duplicated ``points``.
+    """
+    pts = _dedupe(np.asarray(points, dtype=float))
+    if len(pts) < 3:
+        return np.zeros(0, np.int64)
+    d = np.diff(pts, axis=0)
+    a, b = d[:-1], d[1:]
+    cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    dot = np.einsum("ij,ij->i", a, b)
+    scale = np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1)
+    straight = (np.abs(cross) <= rtol * scale) & (dot > 0)
+    return np.flatnonzero(~straight) + 1
+
+
+def remove_collinear(cells) -> np.ndarray:
+    """The path's endpoints and turning vertices, int ``[k, 2]`` (row, col)."""
+    cells = _dedupe(_as_cells(cells))
+    if len(cells) < 3:
+        return cells.copy()
+    idx = np.concatenate([[0], turning_points(cells), [len(cells) - 1]])
+    return cells[idx]
+
+
+def polyline_length(points) -> float:
+    """Euclidean length of a polyline ``[n, 2]`` (in the points' units)."""
+    pts = np.asarray(points, dtype=float)
+    if len(pts) < 2:
+        return 0.0
+    return float(np.sum(np.hypot(*np.diff(pts, axis=0).T)))
+
+
+_WITNESS_REACH = 3.0  # [cells] sampled from each end by the line-of-sight pre-filter
+_WITNESS_S = np.arange(0.5, _WITNESS_REACH + 0.25, 0.5)[None, :]  # [1, n_s] [cells]
+_WITNESS_T = np.linspace(0.0, 1.0, 18)[None, 1:-1]  # [1, 16] evenly along the segment
+
+
+class _Blocked:
+    """Flat blocked mask for fast repeated exact segment tests."""
+
+    def __init__(self, occupied: np.ndarray):
+        occ = np.asarray(occupied, dtype=bool)
+        if occ.ndim != 2:
+            raise ValueError(f"occupied must be 2-D, got shape {occ.shape}")
+        self.rows, self.cols = occ.shape
+        self.flat = occ.tobytes()
+
+    def free(self, p0, p1) -> bool:
+        """Exact closed-segment test between the centres of cells p0, p1 (row, col)."""
+        rows, cols, flat = self.rows, self.cols, self.flat
+        r0, c0 = int(p0[0]), int(p0[1])
+        r1, c1 = int(p1[0]), int(p1[1])
+        inside = 0 <= r0 < rows and 0 <= r1 < rows and 0 <= c0 < cols and 0 <= c1 < cols
+        if not inside:
+            return False
+        if c0 == c1:  # vertical: the cells of one column
+            step = 1 if r1 >= r0 else -1
+            return not any(flat[r * cols + c0] for r in range(r0, r1 + step, step))
+        # Doubled coordinates: centres are odd integers, cell edges even ones.
+        x0, y0, x1, y1 = 2 * c0 + 1, 2 * r0 + 1, 2 * c1 + 1, 2 * r1 + 1
+        dx, dy = x1 - x0, y1 - y0
+        if dx < 0:  # walk from p0 either way; keep the algebra for dx > 0
+            x0, y0, dx, dy = x1, y1, -dx, -dy
+            cols_order = range(c0, c1 - 1, -1)
+        else:
+            cols_order = range(c0, c1 + 1)
+        hi_x = x0 + dx
+        den = 2 * dx
+        for k in cols_order:
+            xa = max(2 * k, x0)
+            xb = min(2 * k + 2, hi_x)
+            # y = y0 + (x - x0) dy / dx; numerators over dx
+            na = y0 * dx + (xa - x0) * dy
+            nb = y0 * dx + (xb - x0) * dy
+            nlo, nhi = (na, nb) if na <= nb else (nb, na)
+            # rows r with 2r <= y_hi and 2r + 2 >= y_lo
+            r_lo = -((-nlo) // den) - 1
+            r_hi = nhi // den
+            for r in range(max(r_lo, 0), min(r_hi, rows - 1) + 1):
+                if flat[r * cols + k]:
+                    return False
+        return True
+
+
+def segment_free(occupied, p0, p1) -> bool:
+    """Whether the segment between the centres of cells ``p0`` and ``p1`` is free.
+
+    Args:
+        occupied: bool ``[rows, cols]``, ``True`` blocked.
+        p0: ``(row, col)`` of one end.
+        p1: ``(row, col)`` of the other end.
+
+    Returns:
+        ``False`` iff the closed segment meets the closed square of a blocked cell or
+        an endpoint is outside the map (exact integer arithmetic, no sampling).
+    """
+    return _Blocked(occupied).free(p0, p1)
+
+
+def los_prune(occupied, cells) -> np.ndarray:
+    """Greedy line-of-sight pruning of a vertex path.
+
+    From the current key node Q_i, the next key node is the farthest later vertex Q_x
+    whose segment from Q_i is free (:func:`segment_free`); if none is, the next vertex
+    is kept anyway (so a path that itself touches blocked cells, e.g. after inflation,
+    is returned unchanged there). Repeats from Q_x until the goal.
+
+    Args:
+        occupied: bool ``[rows, cols]``.
+        cells: int ``[n, 2]`` (row, col) path vertices.
+
+    Returns:
+        int ``[k, 2]`` key nodes, a subsequence of ``cells`` with the same endpoints.
+    """
+    cells = _dedupe(_as_cells(cells))
+    n = len(cells)
+    if n < 3:
+        return cells.copy()
+    occ = np.asarray(occupied, dtype=bool)
+    test = _Blocked(occ).free
+    pts = cells.tolist()
+    centres = cells[:, ::-1] + 0.5  # (x, y) [cells]
+    keep = [0]
+    i = 0
+    while i < n - 1:
+        nxt = i + 1
+        cand = np.arange(n - 1, i + 1, -1)  # farthest first
+        if len(cand):
+            cand = cand[~_witness_blocked(occ, centres[i], centres[cand])]
+        for j in cand.tolist():
+            if test(pts[i], pts[j]):
+                nxt = j
+                break
+        keep.append(nxt)
+        i = nxt
+    return cells[keep]
+
+
+def _witness_blocked(occ: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
+    """Cheap sound rejection: bool ``[m]``, True where a sample point of segment
+    p0 -> p1[j] (every half cell up to ``_WITNESS_REACH`` from either end, and 16
+    evenly spread ones) lies in a blocked cell, which proves the segment blocked.
+    False proves nothing."""
+    d = p1 - p0  # [m, 2]
+    length = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])[:, None]  # [m, 1]
+    t = np.minimum(_WITNESS_S / length, 1.0)  # [m, n_s]
+    spread = np.broadcast_to(_WITNESS_T, (len(d), _WITNESS_T.shape[1]))
+    t = np.concatenate([t, 1.0 - t, spread], axis=1)  # near p0, near p1, spread
+    r = (p0[1] + t * d[:, 1:]).astype(np.int64)  # coordinates >= 0: trunc = floor
+    c = (p0[0] + t * d[:, :1]).astype(np.int64)
+    return occ[r, c].any(axis=1)
+
+
+def extract_key_nodes(grid: GridMap, cells, margin: float = 0.0) -> np.ndarray:
+    """Key nodes of a cell path: collinear removal, then :func:`los_prune`.
+
+    Args:
+        grid: the map.
+        cells: int ``[n, 2]`` (row, col) cell path.
+        margin: clearance [m]: the line-of-sight test uses ``inflate(grid, margin)``.
+
+    Returns:
+        int ``[k, 2]`` key cells, first = start, last = goal.
+    """
+    occ = inflate(grid, margin).occupied if margin > 0 else grid.occupied
+    return los_prune(occ, remove_collinear(cells))
+
+
+def pad_key_nodes(xy, max_nodes: int) -> KeyNodes:
+    """Pad key nodes [m] to a fixed count for the JAX side.
+
+    Args:
+        xy: float ``[k, 2]`` key nodes in world metres, ``1 <= k <= max_nodes``.
+        max_nodes: the padded length (``DWAConfig``-style static size).
+
+    Returns:
+        :class:`KeyNodes` with ``xy`` float32 ``[max_nodes, 2]`` (the last node
+        repeated) and ``n_valid`` int32 ``= k``.
+    """
+    xy = np.asarray(xy, dtype=np.float32)
+    if xy.ndim != 2 or xy.shape[1] != 2 or len(xy) == 0:
+        raise ValueError(f"key nodes must have shape [k >= 1, 2], got {xy.shape}")
+    if len(xy) > max_nodes:
+        raise ValueError(
+            f"{len(xy)} key nodes do not fit max_nodes={max_nodes}; raise max_nodes"
+        )
+    pad = np.repeat(xy[-1:], max_nodes - len(xy), axis=0)
+    return KeyNodes(xy=np.concatenate([xy, pad]), n_valid=np.int32(len(xy)))

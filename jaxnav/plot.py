@@ -1,0 +1,74 @@
+"""Matplotlib figures (Agg canvas; no global backend change, no pyplot state)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colors import ListedColormap
+from matplotlib.figure import Figure
+
+from jaxnav.grid import GridMap
+
+__all__ = ["draw_grid", "plot_plan"]
+
+
+def draw_grid(ax, grid: GridMap) -> None:
+    """Draw the occupancy in world metres on ``ax`` (blocked dark), honouring
+    ``grid.y_down`` (row 0 on top for MovingAI and text maps)."""
+    x0, x1, y0, y1 = grid.extent
+    ax.imshow(
+        grid.occupied.astype(np.uint8),
+        cmap=ListedColormap(["white", "0.25"]),
+        vmin=0,
+        vmax=1,
+        origin="lower",
+        extent=(x0, x1, y0, y1),
+        interpolation="nearest",
+    )
+    ax.set_xlim(x0, x1)
+    ax.set_ylim((y1, y0) if grid.y_down else (y0, y1))
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+
+
+def plot_plan(grid: GridMap, result, path, title: str | None = None) -> Path:
+    """Write a PNG of the map, the cell path and the key nodes of a plan.
+
+    Args:
+        grid: the map that was planned on.
+        result: a :class:`jaxnav.astar.PlanResult`.
+        path: output file (``.png``).
+        title: figure title (default: map name, length and turns).
+
+    Returns:
+        The written path.
+    """
+    path = Path(path)
+    fig = Figure(figsize=(6, 6 * grid.rows / max(grid.cols, 1) + 0.5))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    draw_grid(ax, grid)
+    if result.success:
+        ax.plot(*result.xy.T, color="tab:blue", lw=1.0, label="cell path")
+        ax.plot(
+            *result.key_xy.T, "o-", color="tab:red", ms=4, lw=1.5, label="key nodes"
+        )
+        ax.plot(*result.key_xy[0], "s", color="tab:green", ms=8, label="start")
+        ax.plot(*result.key_xy[-1], "*", color="tab:orange", ms=12, label="goal")
+        ax.legend(loc="best", fontsize=8, framealpha=0.8)
+    if title is None:
+        title = grid.name
+        if result.success:
+            title += f": length {result.length:.2f} m, {result.turns} turns"
+        else:
+            title += f": no path ({result.reason})"
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    try:
+        fig.savefig(path, dpi=120)
+    except OSError as err:
+        raise OSError(f"cannot write plot {path}: {err.strerror or err}") from err
+    return path

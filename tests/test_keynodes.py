@@ -1,0 +1,206 @@
+"""Key-node extraction: exact segment test, collinear removal, LOS pruning, padding."""
+
+from __future__ import annotations
+
+from fractions import Fraction
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from jaxnav import keynodes
+from jaxnav.grid import make_grid
+from jaxnav.types import KeyNodes
+
+
+def _exact_reference_free(occ: np.ndarray, p0, p1) -> bool:
+    """Independent exact test: Liang-Barsky clipping of the closed segment between
+    cell centres against every blocked cell's closed square, in Fractions."""
+    x0, y0 = Fraction(2 * p0[1] + 1, 2), Fraction(2 * p0[0] + 1, 2)
+    x1, y1 = Fraction(2 * p1[1] + 1, 2), Fraction(2 * p1[0] + 1, 2)
+    dx, dy = x1 - x0, y1 - y0
+    for r, c in zip(*np.nonzero(occ), strict=True):
+        lo, hi = Fraction(0), Fraction(1)
+        ok = True
+        for p, q in ((-dx, x0 - c), (dx, c + 1 - x0), (-dy, y0 - r), (dy, r + 1 - y0)):
+            if p == 0:
+                if q < 0:
+                    ok = False
+                    break
+            else:
+                t = q / p
+                if p < 0:
+                    lo = max(lo, t)
+                else:
+                    hi = min(hi, t)
+        if ok and lo <= hi:
+            return False
+    return True
+
+
+def _sampled_crossings(occ: np.ndarray, points, step: float = 0.01) -> int:
+    """Independent fine-sampling checker: number of sample points of the polyline
+    (cells, vertex = centre) lying strictly inside a blocked cell."""
+    xy = np.asarray(points, float)[:, ::-1] + 0.5
+    bad = 0
+    for a, b in zip(xy[:-1], xy[1:], strict=True):
+        n = max(2, int(np.hypot(*(b - a)) / step) + 1)
+        s = a + np.linspace(0, 1, n)[:, None] * (b - a)
+        inside = (s % 1.0 > 1e-9).all(axis=1)  # not on a cell edge
+        r, c = np.floor(s[:, 1]).astype(int), np.floor(s[:, 0]).astype(int)
+        bad += int((occ[r, c] & inside).sum())
+    return bad
+
+
+def test_segment_touching_only_a_blocked_corner_is_blocked():
+    occ = np.zeros((4, 4), bool)
+    occ[1, 1] = True  # square x in [1, 2], y in [1, 2]
+    # centres (0.5, 3.5) -> (3.5, 0.5) lie on x + y = 4: they touch corner (2, 2) only
+    assert not keynodes.segment_free(occ, (3, 0), (0, 3))
+    occ[1, 1], occ[0, 0] = False, True  # x + y = 4 misses the square [0, 1]^2
+    assert keynodes.segment_free(occ, (3, 0), (0, 3))
+    assert keynodes.segment_free(occ, (1, 0), (1, 3))  # along row 1, below row 0
+
+
+def test_segment_between_two_diagonal_blocked_cells_is_blocked():
+    occ = np.zeros((2, 2), bool)
+    occ[0, 1] = occ[1, 0] = True
+    assert not keynodes.segment_free(occ, (0, 0), (1, 1))
+    occ2 = np.zeros((2, 2), bool)
+    assert keynodes.segment_free(occ2, (0, 0), (1, 1))
+
+
+def test_segment_with_an_endpoint_outside_is_blocked():
+    occ = np.zeros((3, 3), bool)
+    assert not keynodes.segment_free(occ, (0, 0), (3, 1))
+    assert not keynodes.segment_free(occ, (-1, 0), (2, 2))
+
+
+def test_long_shallow_segment_grazing_a_corner():
+    occ = np.zeros((4, 10), bool)
+    occ[2, 5] = True  # square x [5, 6], y [2, 3]
+    # centre (0.5, 0.5) -> (9.5, 3.5): y = 0.5 + (x - 0.5) / 3 reaches y = 2 at x = 5
+    assert not keynodes.segment_free(occ, (0, 0), (3, 9))
+    occ[2, 5] = False
+    occ[2, 6] = True  # x [6, 7]: y at x=6 is 2.333, at 7 is 2.667: inside
+    assert not keynodes.segment_free(occ, (0, 0), (3, 9))
+    occ[2, 6] = False
+    occ[3, 5] = True  # y [3, 4], at x in [5, 6] y <= 2.33: clear
+    assert keynodes.segment_free(occ, (0, 0), (3, 9))
+
+
+@settings(deadline=None, max_examples=150)
+@given(
+    seed=st.integers(0, 10_000),
+    shape=st.tuples(st.integers(1, 7), st.integers(1, 7)),
+    density=st.floats(0.0, 0.5),
+)
+def test_segment_free_matches_exact_clipping_reference(seed, shape, density):
+    rng = np.random.default_rng(seed)
+    occ = rng.random(shape) < density
+    rows, cols = shape
+    for _ in range(8):
+        p0 = (int(rng.integers(rows)), int(rng.integers(cols)))
+        p1 = (int(rng.integers(rows)), int(rng.integers(cols)))
+        want = _exact_reference_free(occ, p0, p1)
+        assert keynodes.segment_free(occ, p0, p1) == want, (occ.astype(int), p0, p1)
+        assert keynodes.segment_free(occ, p1, p0) == want
+
+
+def test_remove_collinear_keeps_endpoints_and_turns():
+    cells = [(0, 0), (0, 1), (0, 2), (1, 3), (2, 4), (2, 5), (2, 5)]
+    out = keynodes.remove_collinear(cells)
+    np.testing.assert_array_equal(out, [(0, 0), (0, 2), (2, 4), (2, 5)])
+    np.testing.assert_array_equal(keynodes.remove_collinear([(3, 3)]), [(3, 3)])
+
+
+def test_turning_points_counts_direction_changes_including_reversal():
+    pts = [(0, 0), (0, 1), (0, 2), (1, 2), (1, 2), (0, 2)]
+    np.testing.assert_array_equal(keynodes.turning_points(pts), [2, 3])
+    assert len(keynodes.turning_points([(0, 0), (5, 5)])) == 0
+
+
+def test_polyline_length():
+    assert keynodes.polyline_length([(0, 0), (3, 4), (3, 5)]) == pytest.approx(6.0)
+    assert keynodes.polyline_length([(1, 1)]) == 0.0
+
+
+def test_los_prune_straightens_an_open_staircase():
+    occ = np.zeros((6, 6), bool)
+    cells = [(0, 0), (0, 1), (1, 2), (1, 3), (2, 4), (3, 5), (5, 5)]
+    np.testing.assert_array_equal(keynodes.los_prune(occ, cells), [(0, 0), (5, 5)])
+
+
+def test_los_prune_keeps_the_corner_of_an_l_around_a_block():
+    occ = np.zeros((5, 5), bool)
+    occ[1:5, 0:4] = True  # free: row 0 and column 4
+    cells = [(0, 0), (0, 4), (4, 4)]
+    np.testing.assert_array_equal(keynodes.los_prune(occ, cells), cells)
+
+
+def test_los_prune_picks_the_farthest_visible_node_not_the_first_blocked():
+    occ = np.zeros((5, 5), bool)
+    occ[1, 2] = True
+    # From (0,0): (2,4)... path wiggles; node 3 visible although node 2 is not
+    cells = [(0, 0), (0, 4), (2, 3), (4, 4)]
+    # (0,0)->(2,3) crosses (1,2)? y = 0.5 + (x-0.5)*2/3: at x in [2,3] y in
+    # [1.5, 2.17] -> row 1 and 2 of column 2: blocked. (0,0)->(4,4) diagonal
+    # passes the corners of (1,2)? diagonal y = x: at x in [2,3] y in [2,3] -> row 2
+    # only, and touches (1,2)'s corner (2, 2): blocked. Keep (0,4) then (4,4).
+    assert not keynodes.segment_free(occ, (0, 0), (2, 3))
+    assert not keynodes.segment_free(occ, (0, 0), (4, 4))
+    np.testing.assert_array_equal(
+        keynodes.los_prune(occ, cells), [(0, 0), (0, 4), (4, 4)]
+    )
+    occ2 = np.zeros((5, 5), bool)
+    occ2[0, 2] = True  # blocks (0,0)->(0,4) only: farthest visible is the goal
+    np.testing.assert_array_equal(keynodes.los_prune(occ2, cells), [(0, 0), (4, 4)])
+
+
+@settings(deadline=None, max_examples=60)
+@given(seed=st.integers(0, 10_000), n=st.integers(3, 12))
+def test_los_prune_output_is_a_free_subsequence(seed, n):
+    rng = np.random.default_rng(seed)
+    occ = rng.random((n, n)) < 0.25
+    free = np.argwhere(~occ)
+    if len(free) < 2:
+        return
+    cells = free[rng.choice(len(free), size=min(6, len(free)), replace=False)]
+    out = keynodes.los_prune(occ, cells)
+    idx = [int(np.flatnonzero((cells == q).all(axis=1))[0]) for q in out]
+    assert idx == sorted(idx) and idx[0] == 0 and idx[-1] == len(cells) - 1
+    for a, b, ia, ib in zip(out[:-1], out[1:], idx[:-1], idx[1:], strict=True):
+        if ib > ia + 1:  # a shortcut: must be free
+            assert _exact_reference_free(occ, tuple(a), tuple(b))
+            assert _sampled_crossings(occ, [a, b]) == 0
+
+
+def test_extract_key_nodes_margin_uses_inflated_map():
+    occ = np.zeros((9, 9), bool)
+    occ[6, 5] = True  # a margin of 0.6 m also blocks its 4-neighbour (5, 5)
+    grid = make_grid(occ)
+    path = [(3, c) for c in range(1, 8)] + [(4, 7), (5, 7)]
+    # centres (1.5, 3.5) -> (7.5, 5.5): y in [4.83, 5.17] over column 5, so the
+    # shortcut clears (6, 5) but touches (5, 5)
+    np.testing.assert_array_equal(
+        keynodes.extract_key_nodes(grid, path), [(3, 1), (5, 7)]
+    )
+    np.testing.assert_array_equal(
+        keynodes.extract_key_nodes(grid, path, margin=0.6), [(3, 1), (3, 7), (5, 7)]
+    )
+
+
+def test_pad_key_nodes_repeats_last_node():
+    kn = keynodes.pad_key_nodes([[0.5, 0.5], [2.0, 3.0]], 4)
+    assert isinstance(kn, KeyNodes)
+    assert kn.xy.dtype == np.float32 and kn.xy.shape == (4, 2)
+    assert kn.n_valid.dtype == np.int32 and int(kn.n_valid) == 2
+    np.testing.assert_array_equal(kn.xy[2:], [[2.0, 3.0], [2.0, 3.0]])
+
+
+def test_pad_key_nodes_rejects_too_many_or_none():
+    with pytest.raises(ValueError, match="max_nodes=2"):
+        keynodes.pad_key_nodes(np.zeros((3, 2)), 2)
+    with pytest.raises(ValueError, match="shape"):
+        keynodes.pad_key_nodes(np.zeros((0, 2)), 2)
