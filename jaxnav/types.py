@@ -45,7 +45,7 @@ class RobotParams(NamedTuple):
 
 
 class Weights(NamedTuple):
-    """Evaluation weights of E = alpha Head + beta Vel + gamma Dist + phi Head_smooth."""
+    """Weights of E = alpha Head + beta Vel + gamma Dist + phi Head_smooth."""
 
     heading: Array  # alpha
     velocity: Array  # beta

@@ -1,0 +1,174 @@
+"""A plain NumPy DWA step for one robot: the test oracle and the benchmark baseline.
+
+It implements the semantics documented in :mod:`jaxnav.dwa` and :mod:`jaxnav.costs`
+independently (no shared code, float64, loops over samples and rollout steps with
+``np.sin``/``np.cos`` at every step), in the style of PythonRobotics' ``dwa_control``.
+Inputs are the same pytrees as the JAX side, holding NumPy or JAX arrays.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+__all__ = ["ReferenceResult", "select_control"]
+
+
+class ReferenceResult(NamedTuple):
+    vel: np.ndarray  # [2]
+    vels: np.ndarray  # [N, 2]
+    raw_terms: np.ndarray  # [N, 4]
+    terms: np.ndarray  # [N, 4]
+    score: np.ndarray  # [N], -inf where inadmissible
+    admissible: np.ndarray  # [N] bool
+    clearance: np.ndarray  # [N]
+    best: int  # -1 when none admissible
+    traj: np.ndarray  # [N, T, 3]
+
+
+def _f(x) -> float:
+    return float(np.asarray(x))
+
+
+def _window_samples(v, w, robot, cfg):
+    """Samples of the dynamic window (eq. 4) clipped to the limits (eq. 3)."""
+    v_lo = max(_f(robot.v_min), v - _f(robot.acc_v) * cfg.dt)
+    v_hi = min(_f(robot.v_max), v + _f(robot.acc_v) * cfg.dt)
+    w_lo = max(-_f(robot.w_max), w - _f(robot.acc_w) * cfg.dt)
+    w_hi = min(_f(robot.w_max), w + _f(robot.acc_w) * cfg.dt)
+    vs = [v_lo + (v_hi - v_lo) * i / (cfg.n_v - 1) for i in range(cfg.n_v)]
+    ws = [w_lo + (w_hi - w_lo) * j / (cfg.n_w - 1) for j in range(cfg.n_w)]
+    if cfg.n_v == 1:
+        vs = [0.5 * (v_lo + v_hi)]
+    if cfg.n_w == 1:
+        ws = [0.5 * (w_lo + w_hi)]
+    ok = v_lo <= v_hi and w_lo <= w_hi
+    return [(a, b) for a in vs for b in ws], ok
+
+
+def _trajectory(x, y, th, v, w, cfg):
+    """Poses at t = dt .. T dt, exact arcs evaluated with trig at every step."""
+    out = []
+    for k in range(1, cfg.horizon + 1):
+        t = k * cfg.dt
+        if abs(w) > 1e-9:
+            xk = x + v / w * (math.sin(th + w * t) - math.sin(th))
+            yk = y - v / w * (math.cos(th + w * t) - math.cos(th))
+        else:
+            xk = x + v * t * math.cos(th)
+            yk = y + v * t * math.sin(th)
+        out.append((xk, yk, th + w * t))
+    return np.array(out)
+
+
+def _clearance(field, origin, res, px, py):
+    """Bilinear lookup between cell centres, clamped at the outermost centres."""
+    rows, cols = field.shape
+    u = (px - origin[0]) / res - 0.5
+    s = (py - origin[1]) / res - 0.5
+    c0 = min(max(math.floor(u), 0), cols - 2)
+    r0 = min(max(math.floor(s), 0), rows - 2)
+    fu = min(max(u - c0, 0.0), 1.0)
+    fs = min(max(s - r0, 0.0), 1.0)
+    f00, f01 = field[r0, c0], field[r0, c0 + 1]
+    f10, f11 = field[r0 + 1, c0], field[r0 + 1, c0 + 1]
+    return (1 - fs) * ((1 - fu) * f00 + fu * f01) + fs * ((1 - fu) * f10 + fu * f11)
+
+
+def _gap(traj, cmap, obstacles, robot, cfg):
+    field = np.asarray(cmap.field, dtype=np.float64)
+    origin = np.asarray(cmap.origin, dtype=np.float64)
+    res = _f(cmap.resolution)
+    oxy = np.asarray(obstacles.xy, dtype=np.float64)
+    ovel = np.asarray(obstacles.vel, dtype=np.float64)
+    orad = np.asarray(obstacles.radius, dtype=np.float64)
+    active = np.asarray(obstacles.active, dtype=bool)
+    best = math.inf
+    for k, (px, py, _) in enumerate(traj):
+        t = (k + 1) * cfg.dt
+        best = min(best, _clearance(field, origin, res, px, py))
+        for j in range(len(orad)):
+            if active[j]:
+                ox, oy = oxy[j] + ovel[j] * t
+                best = min(best, math.hypot(px - ox, py - oy) - orad[j])
+    return best - _f(robot.radius)
+
+
+def _normalize(raw, adm, mode):
+    out = np.zeros_like(raw)
+    if not adm.any():
+        return out
+    for i in range(raw.shape[1]):
+        col = raw[adm, i]
+        if mode == "sum":
+            total = col.sum()
+            if total != 0:
+                out[adm, i] = col / total
+        else:
+            span = col.max() - col.min()
+            if span > 0:
+                out[adm, i] = (col - col.min()) / span
+    return out
+
+
+def select_control(state, target, obstacles, cmap, weights, robot, cfg):
+    """One DWA step (same arguments as :func:`jaxnav.dwa.select_control`)."""
+    x, y, th = (float(a) for a in np.asarray(state.pose, dtype=np.float64))
+    v0, w0 = (float(a) for a in np.asarray(state.vel, dtype=np.float64))
+    tx, ty = (float(a) for a in np.asarray(target, dtype=np.float64))
+    samples, window_ok = _window_samples(v0, w0, robot, cfg)
+    n = len(samples)
+    raw = np.zeros((n, 4))
+    adm = np.zeros(n, dtype=bool)
+    gaps = np.zeros(n)
+    trajs = []
+    for i, (v, w) in enumerate(samples):
+        traj = _trajectory(x, y, th, v, w, cfg)
+        trajs.append(traj)
+        gap = _gap(traj, cmap, obstacles, robot, cfg)
+        dist = max(gap, 0.0)
+        gaps[i] = gap
+        adm[i] = (
+            window_ok
+            and gap >= _f(robot.safety)
+            and abs(v) <= math.sqrt(2 * dist * _f(robot.brake_v))
+            and abs(w) <= math.sqrt(2 * dist * _f(robot.brake_w))
+        )
+        fx, fy, fth = traj[-1]
+        angle = math.atan2(ty - fy, tx - fx) - fth
+        angle = math.atan2(math.sin(angle), math.cos(angle))
+        if fx == tx and fy == ty:
+            angle = 0.0
+        d_min = min(math.hypot(px - tx, py - ty) for px, py, _ in traj)
+        raw[i] = [
+            (math.pi - abs(angle)) / math.pi,
+            v,
+            min(gap, _f(robot.clearance_cap)),
+            1.0 / (1.0 + d_min),
+        ]
+    terms = _normalize(raw, adm, cfg.normalize)
+    wts = np.array([_f(weights.heading), _f(weights.velocity)])
+    wts = np.concatenate([wts, [_f(weights.clearance), _f(weights.smooth)]])
+    score = np.where(adm, terms @ wts, -np.inf)
+    vels = np.array(samples)
+    if adm.any():
+        best = int(np.argmax(score))
+        vel = vels[best]
+    else:
+        best = -1
+        vel = _braking(v0, w0, robot, cfg)
+    trajs = np.stack(trajs)
+    return ReferenceResult(vel, vels, raw, terms, score, adm, gaps, best, trajs)
+
+
+def _braking(v, w, robot, cfg):
+    """Brake toward standstill at brake_v / brake_w, within the limits."""
+    v_min, v_max, w_max = _f(robot.v_min), _f(robot.v_max), _f(robot.w_max)
+    v_stop = min(max(0.0, v_min), v_max)
+    dv = _f(robot.brake_v) * cfg.dt
+    dw = _f(robot.brake_w) * cfg.dt
+    v_new = v + min(max(v_stop - v, -dv), dv)
+    w_new = w + min(max(-w, -dw), dw)
+    return np.array([min(max(v_new, v_min), v_max), min(max(w_new, -w_max), w_max)])

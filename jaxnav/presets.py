@@ -1,0 +1,136 @@
+"""Named parameter presets: ``preset("paper") -> (robot, weights, cfg)``.
+
+The ``paper`` preset takes the values the paper gives (section IV): linear velocity
+resolution 0.02 m/s, angular 0.5 deg/s, predict time 3 s, safety distance 0.2 m,
+alpha 0.4, beta 0.1, gamma 0.5, v in [0, 1] m/s, linear acceleration 0.2 m/s^2,
+|w| <= 20 deg/s, angular acceleration 50 deg/s^2, dynamic obstacle radius 0.3 m.
+
+The paper leaves these open; the values chosen here are:
+
+* ``dt = 0.1 s`` (control period and rollout step, so T = 30 steps). The window is
+  then ``2 * 0.2 * 0.1 = 0.04 m/s`` wide (3 samples at 0.02 m/s) and
+  ``2 * 50 * 0.1 = 10 deg/s`` wide (21 samples at 0.5 deg/s): 63 samples, derived by
+  :func:`config_from_resolutions`.
+* ``phi = 0.2`` (the Head_smooth weight; ``phi = 0`` is traditional DWA).
+* robot radius 0.2 m.
+* braking decelerations equal to the accelerations (0.2 m/s^2 and 50 deg/s^2).
+* ``clearance_cap = 2 m``: the Dist term stops growing beyond 2 m of clearance.
+
+Scalars are float32 jax arrays, so presets can be swapped into compiled functions
+without recompiling.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+
+from jaxnav.types import DWAConfig, RobotParams, Weights
+
+__all__ = [
+    "PAPER_OBSTACLE_RADIUS",
+    "config_from_resolutions",
+    "paper_robot",
+    "paper_weights",
+    "paper_config",
+    "PRESETS",
+    "preset",
+]
+
+PAPER_OBSTACLE_RADIUS = 0.3  # [m] radius of the paper's dynamic obstacles
+
+
+def _f32(x) -> jnp.ndarray:
+    return jnp.asarray(x, dtype=jnp.float32)
+
+
+def _count(width: float, resolution: float) -> int:
+    """Samples of a linspace of ``width`` at ``resolution`` (endpoints included)."""
+    if not (resolution > 0 and width >= 0):
+        raise ValueError(
+            f"presets: need resolution > 0 and window width >= 0, got "
+            f"resolution={resolution!r}, width={width!r}"
+        )
+    return int(math.floor(width / resolution + 1e-6)) + 1
+
+
+def config_from_resolutions(
+    acc_v: float,
+    acc_w: float,
+    v_resolution: float,
+    w_resolution: float,
+    dt: float = 0.1,
+    predict_time: float = 3.0,
+    max_obstacles: int = 4,
+    normalize: str = "sum",
+) -> DWAConfig:
+    """A :class:`DWAConfig` whose sample counts cover the window at given resolutions.
+
+    The dynamic window is ``2 acc dt`` wide in each component, so
+    ``n = floor(2 acc dt / resolution) + 1`` samples (endpoints included).
+
+    Args:
+        acc_v: [m/s^2] linear acceleration limit.
+        acc_w: [rad/s^2] angular acceleration limit.
+        v_resolution: [m/s] linear velocity resolution.
+        w_resolution: [rad/s] angular velocity resolution.
+        dt: [s] control period and rollout step.
+        predict_time: [s] rollout horizon.
+        max_obstacles: dynamic obstacle slots.
+        normalize: ``"sum"`` or ``"minmax"``.
+    """
+    return DWAConfig(
+        dt=dt,
+        predict_time=predict_time,
+        n_v=_count(2.0 * acc_v * dt, v_resolution),
+        n_w=_count(2.0 * acc_w * dt, w_resolution),
+        max_obstacles=max_obstacles,
+        normalize=normalize,
+    )
+
+
+def paper_robot() -> RobotParams:
+    """The paper's robot limits (radius, braking, cap chosen here: module doc)."""
+    return RobotParams(
+        v_min=_f32(0.0),
+        v_max=_f32(1.0),
+        w_max=_f32(math.radians(20.0)),
+        acc_v=_f32(0.2),
+        acc_w=_f32(math.radians(50.0)),
+        brake_v=_f32(0.2),
+        brake_w=_f32(math.radians(50.0)),
+        radius=_f32(0.2),
+        safety=_f32(0.2),
+        clearance_cap=_f32(2.0),
+    )
+
+
+def paper_weights() -> Weights:
+    """alpha 0.4, beta 0.1, gamma 0.5 (paper), phi 0.2 (chosen here)."""
+    return Weights(
+        heading=_f32(0.4), velocity=_f32(0.1), clearance=_f32(0.5), smooth=_f32(0.2)
+    )
+
+
+def paper_config() -> DWAConfig:
+    """dt 0.1 s, predict time 3 s, 3 x 21 = 63 samples, 4 dynamic obstacle slots."""
+    return config_from_resolutions(
+        acc_v=0.2,
+        acc_w=math.radians(50.0),
+        v_resolution=0.02,
+        w_resolution=math.radians(0.5),
+        dt=0.1,
+        predict_time=3.0,
+    )
+
+
+PRESETS = {"paper": (paper_robot, paper_weights, paper_config)}
+
+
+def preset(name: str) -> tuple[RobotParams, Weights, DWAConfig]:
+    """``(robot, weights, cfg)`` of a named preset (``"paper"``)."""
+    if name not in PRESETS:
+        raise ValueError(f"presets: unknown preset {name!r}; known: {sorted(PRESETS)}")
+    make_robot, make_weights, make_cfg = PRESETS[name]
+    return make_robot(), make_weights(), make_cfg()

@@ -1,0 +1,265 @@
+"""The JAX DWA step against the independent NumPy reference, and its properties."""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from jaxnav import costs, dwa, dwa_numpy, dynamics, presets
+from jaxnav.grid import make_grid
+from jaxnav.types import DWAConfig, Obstacles, State, Weights
+
+CFG = DWAConfig(dt=0.1, predict_time=1.0, n_v=3, n_w=5, max_obstacles=2)
+CFG_MINMAX = DWAConfig(
+    dt=0.1, predict_time=1.0, n_v=3, n_w=5, max_obstacles=2, normalize="minmax"
+)
+_select = jax.jit(dwa.select_control, static_argnames="cfg")
+_rollout = jax.jit(dwa.rollout, static_argnames="cfg")
+_lookup = jax.jit(dwa.lookup_clearance)
+
+
+def _robot():
+    f = functools.partial(jnp.asarray, dtype=jnp.float32)
+    return presets.paper_robot()._replace(
+        acc_v=f(1.0), acc_w=f(2.0), w_max=f(1.5), brake_v=f(2.0), brake_w=f(4.0),
+        safety=f(0.1), clearance_cap=f(1.0),
+    )  # fmt: skip
+
+
+def _weights(rng):
+    return Weights(*(jnp.float32(rng.uniform(0.05, 1.0)) for _ in range(4)))
+
+
+def _cmap(seed):
+    rng = np.random.default_rng(seed)
+    return dwa.make_clearance_map(make_grid(rng.random((24, 24)) < 0.05, 0.25))
+
+
+def _case(rng):
+    state = State(
+        jnp.asarray([*rng.uniform(0.8, 5.2, 2), rng.uniform(-3, 3)], jnp.float32),
+        jnp.asarray([rng.uniform(0, 0.8), rng.uniform(-1.2, 1.2)], jnp.float32),
+    )
+    target = jnp.asarray(rng.uniform(0, 6, 2), jnp.float32)
+    obstacles = Obstacles(
+        xy=jnp.asarray(rng.uniform(0, 6, (2, 2)), jnp.float32),
+        vel=jnp.asarray(rng.uniform(-0.5, 0.5, (2, 2)), jnp.float32),
+        radius=jnp.asarray(rng.uniform(0.1, 0.4, 2), jnp.float32),
+        active=jnp.asarray(rng.random(2) < 0.7),
+    )
+    return state, target, obstacles
+
+
+def _term_tolerance(ref, cfg):
+    """1e-5 in raw units: min-max normalisation divides errors by the range."""
+    if cfg.normalize == "sum" or ref.admissible.sum() < 2:
+        return 1e-5
+    raw = ref.raw_terms[ref.admissible]
+    span = raw.max(axis=0) - raw.min(axis=0)
+    span = span[span > 0]
+    return 1e-5 / min(1.0, span.min()) if span.size else 1e-5
+
+
+def _is_clear_cut(ref, robot, cfg, margin=1e-4):
+    """No score ties and no sample near an admissibility threshold."""
+    dist = np.maximum(ref.clearance, 0.0)
+    v, w = ref.vels[:, 0], ref.vels[:, 1]
+    margins = np.concatenate(
+        [
+            ref.clearance - float(robot.safety),
+            2 * dist * float(robot.brake_v) - v * v,
+            2 * dist * float(robot.brake_w) - w * w,
+        ]
+    )
+    if np.any(np.abs(margins) < margin):
+        return False
+    scores = np.sort(ref.score[ref.admissible])[::-1]
+    tie = 10 * _term_tolerance(ref, cfg)
+    return len(scores) < 2 or scores[0] - scores[1] > max(margin, tie)
+
+
+def _reference_cases(n_cases, cfg, seed):
+    rng = np.random.default_rng(seed)
+    robot = _robot()
+    out, n_blocked = [], 0
+    while len(out) < n_cases:
+        cmap = _cmap(int(rng.integers(1 << 30)))
+        state, target, obstacles = _case(rng)
+        weights = _weights(rng)
+        args = (state, target, obstacles, cmap, weights, robot, cfg)
+        ref = dwa_numpy.select_control(*args)
+        blocked = ref.best < 0
+        if blocked and n_blocked >= n_cases // 4:
+            continue  # keep most cases with real selections
+        if _is_clear_cut(ref, robot, cfg) and _term_tolerance(ref, cfg) < 1e-3:
+            out.append((args, ref))
+            n_blocked += blocked
+    return out
+
+
+@pytest.mark.parametrize("cfg", [CFG, CFG_MINMAX], ids=["sum", "minmax"])
+def test_select_control_matches_numpy_reference(cfg):
+    cases = _reference_cases(24, cfg, seed=7 if cfg.normalize == "sum" else 8)
+    n_admissible = 0
+    for args, ref in cases:
+        vel, info = _select(*args)
+        np.testing.assert_array_equal(np.asarray(info.admissible), ref.admissible)
+        assert bool(info.any_admissible) == (ref.best >= 0)
+        if ref.best >= 0:
+            n_admissible += 1
+            assert int(info.best) == ref.best
+        np.testing.assert_allclose(np.asarray(vel), ref.vel, atol=1e-6)
+        np.testing.assert_allclose(np.asarray(info.vels), ref.vels, atol=1e-6)
+        np.testing.assert_allclose(np.asarray(info.clearance), ref.clearance, atol=1e-5)
+        np.testing.assert_allclose(np.asarray(info.raw_terms), ref.raw_terms, atol=1e-5)
+        tol = _term_tolerance(ref, cfg)
+        np.testing.assert_allclose(np.asarray(info.terms), ref.terms, atol=tol)
+        adm = ref.admissible
+        np.testing.assert_allclose(
+            np.asarray(info.score)[adm], ref.score[adm], atol=tol
+        )
+    assert n_admissible >= len(cases) // 2  # the comparison covers real selections
+
+
+def test_rollout_matches_per_step_trig_reference_and_w0_is_straight():
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        state, _, _ = _case(rng)
+        vels = (
+            jnp.asarray(
+                np.c_[rng.uniform(0, 1, 16), rng.uniform(-2, 2, 16)], jnp.float32
+            )
+            .at[0, 1]
+            .set(0.0)
+        )
+        traj = np.asarray(_rollout(state, vels, CFG))
+        x, y, th = (float(a) for a in state.pose)
+        for i, (v, w) in enumerate(np.asarray(vels, dtype=np.float64)):
+            ref = dwa_numpy._trajectory(x, y, th, v, w, CFG)
+            np.testing.assert_allclose(traj[i], ref, atol=2e-6)
+        t = CFG.dt * np.arange(1, CFG.horizon + 1)
+        v0 = float(vels[0, 0])
+        np.testing.assert_allclose(traj[0, :, 0], x + v0 * t * math.cos(th), atol=1e-6)
+        np.testing.assert_allclose(traj[0, :, 1], y + v0 * t * math.sin(th), atol=1e-6)
+
+
+def test_clearance_map_reads_field_at_centres_and_blocks_outside():
+    occ = np.zeros((6, 8), bool)
+    occ[2, 3] = True
+    grid = make_grid(occ, resolution=0.5, origin=(1.0, -2.0))
+    cmap = dwa.make_clearance_map(grid)
+    from jaxnav.grid import cell_to_world, clearance_field
+
+    rows, cols = np.meshgrid(np.arange(6), np.arange(8), indexing="ij")
+    centres = cell_to_world(grid, np.stack([rows, cols], -1))
+    got = np.asarray(_lookup(cmap, jnp.asarray(centres, jnp.float32)))
+    np.testing.assert_allclose(got, clearance_field(grid), atol=1e-6)
+    # the map border reads ~0; just outside and far outside read as blocked
+    outside = jnp.asarray([[1.0 - 0.1, 0.0], [10.0, 0.0], [2.0, -50.0]], jnp.float32)
+    assert np.all(np.asarray(_lookup(cmap, outside)) < 0.0)
+    edge = np.asarray(_lookup(cmap, jnp.asarray([[1.0, -0.5]], jnp.float32)))
+    np.testing.assert_allclose(edge, [0.0], atol=1e-6)
+
+
+def test_jit_equals_eager():
+    (args, _), *_ = _reference_cases(1, CFG, seed=11)
+    vel, info = _select(*args)
+    with jax.disable_jit():
+        vel_e, info_e = dwa.select_control(*args)
+    np.testing.assert_allclose(np.asarray(vel), np.asarray(vel_e), atol=1e-6)
+    for a, b in zip(info, info_e, strict=True):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=2e-6)
+
+
+def test_normalize_is_finite_when_sums_and_ranges_are_zero():
+    raw = jnp.zeros((5, 4)).at[:, 1].set(0.3)  # Vel constant, others zero
+    adm = jnp.asarray([True, True, False, True, False])
+    for mode in ("sum", "minmax"):
+        out = np.asarray(costs.normalize(raw, adm, mode))
+        assert np.all(np.isfinite(out))
+        assert np.all(out[~np.asarray(adm)] == 0)
+    np.testing.assert_allclose(
+        np.asarray(costs.normalize(raw, adm, "sum"))[0, 1], 1 / 3
+    )
+    none = np.asarray(costs.normalize(raw, jnp.zeros(5, bool), "minmax"))
+    assert np.all(none == 0)
+
+
+_state_strategy = st.tuples(
+    st.floats(0.8, 5.2), st.floats(0.8, 5.2), st.floats(-math.pi, math.pi),
+    st.floats(0.0, 1.0), st.floats(-1.5, 1.5), st.floats(0.0, 6.0), st.floats(0.0, 6.0),
+)  # fmt: skip
+
+
+@settings(deadline=None, max_examples=40)
+@given(_state_strategy)
+def test_selected_control_is_admissible_and_inside_the_window(values):
+    x, y, th, v, w, tx, ty = values
+    robot = _robot()
+    cmap = _cmap(5)
+    state = State(
+        jnp.asarray([x, y, th], jnp.float32), jnp.asarray([v, w], jnp.float32)
+    )
+    obstacles = Obstacles(
+        jnp.asarray([[x + 0.8, y], [0.0, 0.0]], jnp.float32),
+        jnp.asarray([[-0.3, 0.0], [0.0, 0.0]], jnp.float32),
+        jnp.asarray([0.3, 0.3], jnp.float32),
+        jnp.asarray([True, False]),
+    )
+    target = jnp.asarray([tx, ty], jnp.float32)
+    weights = presets.paper_weights()
+    vel, info = _select(state, target, obstacles, cmap, weights, robot, CFG)
+    vel = np.asarray(vel)
+    assert np.all(np.isfinite(vel)) and np.all(np.isfinite(np.asarray(info.score)))
+    if bool(info.any_admissible):
+        lo, hi = (np.asarray(a) for a in dynamics.dynamic_window(state, robot, CFG))
+        assert np.all(vel >= lo - 1e-6) and np.all(vel <= hi + 1e-6)
+        assert 0.0 <= vel[0] <= float(robot.v_max) + 1e-6
+        assert abs(vel[1]) <= float(robot.w_max) + 1e-6
+        best = int(info.best)
+        # never a colliding rollout while an admissible one exists
+        assert bool(info.admissible[best])
+        assert float(info.clearance[best]) >= float(robot.safety)
+        adm_scores = np.asarray(info.score)[np.asarray(info.admissible)]
+        assert float(info.score[best]) == adm_scores.max()
+    else:
+        brake = np.asarray(dynamics.braking_command(state, robot, CFG))
+        np.testing.assert_array_equal(vel, brake)
+
+
+@settings(deadline=None, max_examples=15)
+@given(st.floats(0.0, 1.0), st.floats(-1.5, 1.5), st.floats(-math.pi, math.pi))
+def test_boxed_in_robot_gets_the_braking_command_without_nan(v, w, th):
+    occ = np.ones((9, 9), bool)
+    occ[4, 4] = False  # one free cell: clearance 0.125 m < radius + safety
+    cmap = dwa.make_clearance_map(make_grid(occ, resolution=0.25))
+    robot = _robot()
+    state = State(
+        jnp.asarray([1.125, 1.125, th], jnp.float32), jnp.asarray([v, w], jnp.float32)
+    )
+    obstacles = Obstacles(
+        jnp.zeros((2, 2)), jnp.zeros((2, 2)), jnp.full((2,), 0.3), jnp.zeros(2, bool)
+    )
+    target = jnp.asarray([1.125, 1.125], jnp.float32)  # on the robot: atan2(0, 0)
+    old = jax.config.jax_debug_nans
+    jax.config.update("jax_debug_nans", True)
+    try:
+        vel, info = _select(
+            state, target, obstacles, cmap, presets.paper_weights(), robot, CFG
+        )
+        vel = np.asarray(vel)
+    finally:
+        jax.config.update("jax_debug_nans", old)
+    assert not bool(info.any_admissible)
+    np.testing.assert_array_equal(
+        vel, np.asarray(dynamics.braking_command(state, robot, CFG))
+    )
+    for leaf in jax.tree_util.tree_leaves(info):
+        assert np.all(np.isfinite(np.asarray(leaf, dtype=np.float64)))
