@@ -1,0 +1,628 @@
+"""The fusion in closed loop: A* key nodes guide the DWA through one mission (JAX).
+
+One mission is one robot under one weight setting, written as a ``lax.scan`` over a
+fixed ``MissionConfig.max_steps`` with a done mask (:func:`run_mission`). Each step at
+time ``t = k dt``:
+
+1. Pop-up obstacles activate: a disc becomes active (and stays so) at the first step
+   with ``t >= appear_at`` or the robot centre within ``trigger`` of its spawn point;
+   from then on it moves at constant velocity from there.
+2. The DWA sees the active discs whose gap to the robot centre (centre distance minus
+   their radius) is ``<= sensor_range``; static obstacles come from the clearance map.
+3. :func:`jaxnav.dwa.select_control` steers toward the current key node, and
+   :func:`jaxnav.dynamics.step` advances the robot by ``dt``.
+4. The robot advances to the next key node when within ``switch_radius`` of the
+   current one, or once it has passed it (nearer the next node than the current one
+   is, with a clear straight segment to the next node); the last key node is the
+   goal.
+5. Events at ``t + dt``, in this priority: ``collision`` (the robot disc overlaps the
+   static map, by the clearance lookup at its centre, or an active disc),
+   ``success`` (centre within ``goal_tolerance`` of the goal), ``stuck`` (the remaining
+   route, distance to the current key node plus the key-node polyline beyond it, has
+   not dropped by ``stuck_progress`` within ``stuck_time``), ``timeout``
+   (``t + dt >= max_time`` or the step budget is spent).
+
+After the first event the carry is frozen. Swept values (start, goal, key nodes,
+obstacles, robot limits, thresholds, weights, the clearance map) are pytree leaves;
+:class:`MissionConfig` is the static part. The global plan (A*, NumPy, once per
+scenario, outside jit) and the Python-side :func:`simulate` are at the end of this
+module; batching over robots and weight settings lives in :mod:`jaxnav.batch`.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field, replace
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxnav import dwa, dynamics
+from jaxnav.types import (
+    ClearanceMap,
+    DWAConfig,
+    KeyNodes,
+    Obstacles,
+    RobotParams,
+    State,
+    Weights,
+)
+
+__all__ = [
+    "REASONS",
+    "MissionConfig",
+    "DynamicObstacles",
+    "MissionParams",
+    "MissionSpec",
+    "MissionCarry",
+    "MissionMetrics",
+    "init_carry",
+    "advance",
+    "metrics",
+    "mission",
+    "run_mission",
+    "global_plan",
+    "make_obstacles",
+    "make_params",
+    "make_spec",
+    "scenario_spec",
+    "config_for",
+    "MissionResult",
+    "simulate",
+]
+
+Array = Any
+REASONS = ("success", "collision", "stuck", "timeout", "running")
+SUCCESS, COLLISION, STUCK, TIMEOUT, RUNNING = range(5)
+NEVER = 1e9  # [s] or [m]: finite stand-in for "never" / "infinite"
+_FAR = 1e6  # [m] gap to an inactive obstacle
+_LOS_SAMPLES = 16  # clearance lookups of the key-node skip test
+
+
+def _default_dwa() -> DWAConfig:
+    from jaxnav.presets import paper_config
+
+    return paper_config()
+
+
+@dataclass(frozen=True)
+class MissionConfig:
+    """Static part of a mission (fixes shapes; a new value recompiles).
+
+    Attributes:
+        dwa: the DWA config (``dt``, samples, ``max_obstacles`` = dynamic slots).
+        max_steps: scan length; trajectories are ``[max_steps + 1, 5]``.
+        max_key_nodes: key-node slots (padding repeats the goal).
+        turn_rate: [rad/s] ``|w|`` at or above which the robot counts as turning
+            (``turns`` counts turn onsets and reversals of the turn direction).
+    """
+
+    dwa: DWAConfig = field(default_factory=_default_dwa)
+    max_steps: int = 1200
+    max_key_nodes: int = 64
+    turn_rate: float = 0.05
+
+    def __post_init__(self):
+        if self.max_steps < 1 or self.max_key_nodes < 1 or self.turn_rate < 0:
+            raise ValueError(
+                f"MissionConfig: need max_steps >= 1, max_key_nodes >= 1 and "
+                f"turn_rate >= 0, got {self.max_steps}, {self.max_key_nodes}, "
+                f"{self.turn_rate}"
+            )
+
+
+class DynamicObstacles(NamedTuple):
+    """Dynamic discs of one mission, padded to ``cfg.dwa.max_obstacles`` slots."""
+
+    xy: Array  # [n, 2] [m] spawn position
+    vel: Array  # [n, 2] [m/s] constant velocity once active
+    radius: Array  # [n] [m]
+    appear_at: Array  # [n] [s] (NEVER: only by trigger)
+    trigger: Array  # [n] [m] robot-to-spawn distance that activates (< 0: never)
+    valid: Array  # [n] bool, False for padding slots
+
+
+class MissionParams(NamedTuple):
+    """Per-mission thresholds (leaves, so they may differ across a batch)."""
+
+    switch_radius: Array  # [m]
+    goal_tolerance: Array  # [m]
+    sensor_range: Array  # [m] (NEVER: sees everything)
+    max_time: Array  # [s]
+    stuck_time: Array  # [s]
+    stuck_progress: Array  # [m]
+
+
+class MissionSpec(NamedTuple):
+    """Everything that defines one mission except the map and the weights."""
+
+    start: State
+    goal: Array  # [2] [m]
+    keys: KeyNodes  # local targets after the start; the last valid one is the goal
+    obstacles: DynamicObstacles
+    robot: RobotParams
+    params: MissionParams
+
+
+class MissionCarry(NamedTuple):
+    """The scan carry; also the state of a mission between chunks."""
+
+    state: State
+    steps: Array  # int32 steps taken (frozen once done)
+    key_idx: Array  # int32 current key node
+    obs_on: Array  # bool[n] activated
+    obs_t_on: Array  # f32[n] activation time [s] (NEVER if not yet)
+    done: Array  # bool
+    reason: Array  # int32 index into REASONS
+    best_remaining: Array  # [m] remaining route at the last progress
+    last_progress: Array  # int32 step of the last progress
+    path_length: Array  # [m]
+    abs_turn: Array  # [rad] sum of |dtheta|
+    sum_dw: Array  # [rad/s] sum of |w_k - w_{k-1}|
+    max_dw: Array  # [rad/s]
+    turns: Array  # int32
+    min_clearance: Array  # [m] robot disc to the nearest obstacle; < 0: overlap
+    n_braking: Array  # int32 steps with no admissible sample
+
+
+class MissionMetrics(NamedTuple):
+    """Per-mission results (leaves gain leading batch axes under vmap)."""
+
+    success: Array  # bool
+    collided: Array  # bool
+    reason: Array  # int32 index into REASONS
+    steps: Array  # int32
+    time_s: Array  # [s] mission time (time to goal on success)
+    path_length: Array  # [m]
+    turns: Array  # int32
+    mean_abs_dw: Array  # [rad/s] mean |w_k - w_{k-1}| per step
+    max_abs_dw: Array  # [rad/s]
+    mean_abs_curvature: Array  # [1/m] total |dtheta| / path length
+    min_clearance: Array  # [m]
+    key_idx: Array  # int32 key node reached
+    n_braking: Array  # int32
+    obs_t_on: Array  # f32[n] activation times [s] (NEVER: never active)
+
+
+def _remaining_table(keys: KeyNodes):
+    """f32[M]: key-node polyline length from node i to the last node [m]."""
+    seg = jnp.sqrt(jnp.sum((keys.xy[1:] - keys.xy[:-1]) ** 2, axis=1))
+    idx = jnp.arange(1, keys.xy.shape[0])
+    seg = jnp.where(idx < keys.n_valid, seg, 0.0)
+    tail = jnp.cumsum(seg[::-1])[::-1]
+    return jnp.concatenate([tail, jnp.zeros((1,), seg.dtype)])
+
+
+def _remaining(pos, key_idx, keys: KeyNodes, table):
+    d = jnp.sqrt(jnp.sum((pos - keys.xy[key_idx]) ** 2))
+    return d + table[key_idx]
+
+
+def _obstacle_xy(obs: DynamicObstacles, t_on, t):
+    """Positions f32[n, 2] at time ``t`` of discs activated at ``t_on``."""
+    age = jnp.maximum(t - t_on, 0.0)
+    return obs.xy + obs.vel * age[:, None]
+
+
+def _gap(pos, obs: DynamicObstacles, on, xy, cmap: ClearanceMap, robot):
+    """Robot disc to the nearest obstacle [m] (static field and active discs)."""
+    static = dwa.lookup_clearance(cmap, pos)
+    d = jnp.sqrt(jnp.sum((xy - pos[None, :]) ** 2, axis=1)) - obs.radius
+    dyn = jnp.min(jnp.where(on, d, _FAR))
+    return jnp.minimum(static, dyn) - robot.radius
+
+
+def _switch(pos, idx, keys: KeyNodes, cmap, robot, radius):
+    """Advance to the next key node when within ``radius`` of the current one, or
+    when the robot has passed it: it is already nearer the next node than the
+    current node is, and the straight segment to the next node is clear (16
+    clearance lookups >= robot radius)."""
+    nxt = jnp.minimum(idx + 1, keys.n_valid - 1)
+    cur_xy, nxt_xy = keys.xy[idx], keys.xy[nxt]
+    near = jnp.sqrt(jnp.sum((pos - cur_xy) ** 2)) <= radius
+    ahead = jnp.sum((pos - nxt_xy) ** 2) < jnp.sum((cur_xy - nxt_xy) ** 2)
+    frac = jnp.linspace(0.0, 1.0, _LOS_SAMPLES, dtype=jnp.float32)[:, None]
+    seg = pos[None, :] + frac * (nxt_xy - pos)[None, :]
+    clear = jnp.min(dwa.lookup_clearance(cmap, seg)) >= robot.radius
+    go = (near | (ahead & clear)) & (idx < keys.n_valid - 1)
+    return jnp.where(go, nxt, idx)
+
+
+def init_carry(spec: MissionSpec, cmap: ClearanceMap) -> MissionCarry:
+    """The carry at ``t = 0`` (one mission)."""
+    n = spec.obstacles.radius.shape[0]
+    pos = spec.start.pose[:2]
+    obs = spec.obstacles
+    on0 = obs.valid & (obs.appear_at <= 0.0)
+    gap0 = _gap(pos, obs, on0, obs.xy, cmap, spec.robot)
+    table = _remaining_table(spec.keys)
+    f32, i32 = jnp.float32, jnp.int32
+    return MissionCarry(
+        state=State(spec.start.pose.astype(f32), spec.start.vel.astype(f32)),
+        steps=jnp.zeros((), i32),
+        key_idx=jnp.zeros((), i32),
+        obs_on=jnp.zeros((n,), bool),
+        obs_t_on=jnp.full((n,), NEVER, f32),
+        done=jnp.zeros((), bool),
+        reason=jnp.full((), RUNNING, i32),
+        best_remaining=_remaining(pos, 0, spec.keys, table).astype(f32),
+        last_progress=jnp.zeros((), i32),
+        path_length=jnp.zeros((), f32),
+        abs_turn=jnp.zeros((), f32),
+        sum_dw=jnp.zeros((), f32),
+        max_dw=jnp.zeros((), f32),
+        turns=jnp.zeros((), i32),
+        min_clearance=gap0.astype(f32),
+        n_braking=jnp.zeros((), i32),
+    )
+
+
+def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg):
+    dt = cfg.dwa.dt
+    obs, prm, robot, keys = spec.obstacles, spec.params, spec.robot, spec.keys
+    t = c.steps.astype(jnp.float32) * dt
+    pos = c.state.pose[:2]
+    # 1. activation (by time or by the robot's distance to the spawn point)
+    d_spawn = jnp.sqrt(jnp.sum((obs.xy - pos[None, :]) ** 2, axis=1))
+    fire = obs.valid & ~c.obs_on & ((t >= obs.appear_at) | (d_spawn <= obs.trigger))
+    on = c.obs_on | fire
+    t_on = jnp.where(fire, t, c.obs_t_on)
+    xy_now = _obstacle_xy(obs, t_on, t)
+    # 2. what the DWA sees
+    gap_c = jnp.sqrt(jnp.sum((xy_now - pos[None, :]) ** 2, axis=1)) - obs.radius
+    visible = on & (gap_c <= prm.sensor_range)
+    seen = Obstacles(
+        xy=jnp.where(on[:, None], xy_now, obs.xy),
+        vel=jnp.where(on[:, None], obs.vel, 0.0),
+        radius=obs.radius,
+        active=visible,
+    )
+    # 3. control and motion
+    target = keys.xy[c.key_idx]
+    vel, info = dwa.select_control(c.state, target, seen, cmap, weights, robot, cfg.dwa)
+    new = dynamics.step(c.state, vel, dt)
+    new_pos = new.pose[:2]
+    # 4. key-node switching
+    key_idx = _switch(new_pos, c.key_idx, keys, cmap, robot, prm.switch_radius)
+    # 5. events at t + dt
+    gap = _gap(new_pos, obs, on, _obstacle_xy(obs, t_on, t + dt), cmap, robot)
+    steps = c.steps + 1
+    collided = gap < 0.0
+    arrived = jnp.sqrt(jnp.sum((new_pos - spec.goal) ** 2)) <= prm.goal_tolerance
+    remaining = _remaining(new_pos, key_idx, keys, _remaining_table(keys))
+    progressed = remaining < c.best_remaining - prm.stuck_progress
+    best = jnp.where(progressed, remaining, c.best_remaining)
+    last = jnp.where(progressed, steps, c.last_progress)
+    stuck = (steps - last).astype(jnp.float32) * dt >= prm.stuck_time
+    t_end = steps.astype(jnp.float32) * dt
+    timeout = (steps >= cfg.max_steps) | (t_end >= prm.max_time - 1e-4)
+    reason = jnp.select(
+        [collided, arrived, stuck, timeout],
+        [COLLISION, SUCCESS, STUCK, TIMEOUT],
+        RUNNING,
+    ).astype(jnp.int32)
+    # metrics
+    w_old, w_new = c.state.vel[1], vel[1]
+    dw = jnp.abs(w_new - w_old)
+    turning = jnp.abs(w_new) >= cfg.turn_rate
+    was_turning = jnp.abs(w_old) >= cfg.turn_rate
+    onset = turning & (~was_turning | (jnp.sign(w_new) != jnp.sign(w_old)))
+    dtheta = jnp.abs(dynamics.wrap_angle(new.pose[2] - c.state.pose[2]))
+    stepped = MissionCarry(
+        state=new,
+        steps=steps,
+        key_idx=key_idx,
+        obs_on=on,
+        obs_t_on=t_on,
+        done=reason != RUNNING,
+        reason=reason,
+        best_remaining=best,
+        last_progress=last,
+        path_length=c.path_length + jnp.sqrt(jnp.sum((new_pos - pos) ** 2)),
+        abs_turn=c.abs_turn + dtheta,
+        sum_dw=c.sum_dw + dw,
+        max_dw=jnp.maximum(c.max_dw, dw),
+        turns=c.turns + onset.astype(jnp.int32),
+        min_clearance=jnp.minimum(c.min_clearance, gap),
+        n_braking=c.n_braking + (~info.any_admissible).astype(jnp.int32),
+    )
+    out = jax.tree.map(lambda a, b: jnp.where(c.done, a, b), c, stepped)
+    row = jnp.concatenate([out.state.pose, out.state.vel])
+    return out, row
+
+
+def advance(
+    carry: MissionCarry,
+    spec: MissionSpec,
+    cmap: ClearanceMap,
+    weights: Weights,
+    cfg: MissionConfig,
+    n_steps: int,
+):
+    """Run ``n_steps`` (static) more steps of one mission.
+
+    Returns:
+        ``(carry, rows)``: the new carry and f32[n_steps, 5] ``[x, y, theta, v, w]``
+        after each step (repeating the final state once done).
+    """
+
+    def body(c, _):
+        return _step(c, spec, cmap, weights, cfg)
+
+    return jax.lax.scan(body, carry, None, length=n_steps)
+
+
+def metrics(carry: MissionCarry, cfg: MissionConfig) -> MissionMetrics:
+    """The metrics of a (finished) mission's carry."""
+    steps = carry.steps
+    return MissionMetrics(
+        success=carry.reason == SUCCESS,
+        collided=carry.reason == COLLISION,
+        reason=carry.reason,
+        steps=steps,
+        time_s=steps.astype(jnp.float32) * cfg.dwa.dt,
+        path_length=carry.path_length,
+        turns=carry.turns,
+        mean_abs_dw=carry.sum_dw / jnp.maximum(steps, 1).astype(jnp.float32),
+        max_abs_dw=carry.max_dw,
+        mean_abs_curvature=carry.abs_turn / jnp.maximum(carry.path_length, 1e-6),
+        min_clearance=carry.min_clearance,
+        key_idx=carry.key_idx,
+        n_braking=carry.n_braking,
+        obs_t_on=carry.obs_t_on,
+    )
+
+
+def mission(spec: MissionSpec, cmap: ClearanceMap, weights: Weights, cfg):
+    """One whole mission, unjitted (for vmapping): ``(metrics, trajectory)``.
+
+    The trajectory is f32[max_steps + 1, 5] ``[x, y, theta, v, w]``, row 0 the start.
+    """
+    c0 = init_carry(spec, cmap)
+    c, rows = advance(c0, spec, cmap, weights, cfg, cfg.max_steps)
+    first = jnp.concatenate([c0.state.pose, c0.state.vel])[None, :]
+    return metrics(c, cfg), jnp.concatenate([first, rows], axis=0)
+
+
+@functools.partial(jax.jit, static_argnames="cfg")
+def run_mission(spec: MissionSpec, cmap: ClearanceMap, weights: Weights, cfg):
+    """One whole mission, jitted once per ``cfg``: ``(MissionMetrics, f32[S+1, 5])``.
+
+    Args:
+        spec: the mission (:func:`make_spec`, :func:`scenario_spec`).
+        cmap: static clearance field (:func:`jaxnav.dwa.make_clearance_map`).
+        weights: one weight setting.
+        cfg: static :class:`MissionConfig`.
+    """
+    return mission(spec, cmap, weights, cfg)
+
+
+# ------------------------------------------------------------- NumPy / Python side
+
+
+def global_plan(grid, start_xy, goal_xy, planner: str, margin: float = 0.0):
+    """The global plan of one scenario (NumPy, outside jit).
+
+    Args:
+        grid: the :class:`~jaxnav.grid.GridMap`.
+        start_xy, goal_xy: world points [m].
+        planner: ``"traditional"``, ``"improved"`` or ``"none"`` (DWA straight toward
+            the goal).
+        margin: [m] line-of-sight clearance of the improved planner's key nodes.
+
+    Returns:
+        ``(targets, plan)``: float ``[k, 2]`` local targets after the start (the
+        key nodes without the first, the exact goal last) and the
+        :class:`~jaxnav.astar.PlanResult` (``None`` for ``"none"``). When A* fails,
+        the targets are just the goal (the DWA then heads straight for it) and
+        ``plan.success`` is False.
+    """
+    from jaxnav import astar
+
+    goal = np.asarray(goal_xy, dtype=np.float64).reshape(1, 2)
+    if planner == "none":
+        return goal, None
+    if planner == "improved":
+        options = astar.AStarOptions.improved(margin=margin)
+    else:
+        options = astar.planner_options(planner)
+    result = astar.plan_xy(grid, start_xy, goal_xy, options)
+    if not result.success or len(result.key_xy) < 2:
+        return goal, result
+    # key nodes are cell centres; the last one is replaced by the exact goal
+    return np.concatenate([result.key_xy[1:-1], goal]), result
+
+
+def make_obstacles(obstacles, n_slots: int) -> DynamicObstacles:
+    """Pad :class:`~jaxnav.scenario.ObstacleSpec` items to ``n_slots`` slots."""
+    if len(obstacles) > n_slots:
+        raise ValueError(
+            f"{len(obstacles)} dynamic obstacles do not fit max_obstacles={n_slots}"
+        )
+    n = len(obstacles)
+    arr = np.zeros((n_slots, 7), dtype=np.float64)
+    arr[:, 2] = 0.3
+    arr[:, 5] = NEVER
+    arr[:, 6] = -1.0
+    for i, o in enumerate(obstacles):
+        trig = o.trigger if np.isfinite(o.trigger) else -1.0
+        arr[i] = (o.x, o.y, o.radius, o.vx, o.vy, min(o.appear_at, NEVER), trig)
+    f = arr.astype(np.float32)
+    return DynamicObstacles(
+        xy=f[:, 0:2],
+        vel=f[:, 3:5],
+        radius=f[:, 2],
+        appear_at=f[:, 5],
+        trigger=f[:, 6],
+        valid=np.arange(n_slots) < n,
+    )
+
+
+def make_params(
+    switch_radius=1.0,
+    goal_tolerance=1.0,
+    sensor_range=np.inf,
+    max_time=120.0,
+    stuck_time=20.0,
+    stuck_progress=0.1,
+) -> MissionParams:
+    """:class:`MissionParams` as float32 NumPy scalars (infinities become NEVER)."""
+    vals = (switch_radius, goal_tolerance, sensor_range, max_time, stuck_time,
+            stuck_progress)  # fmt: skip
+    return MissionParams(*(np.float32(min(float(v), NEVER)) for v in vals))
+
+
+def make_spec(start, goal, targets, obstacles, robot, params, cfg) -> MissionSpec:
+    """A :class:`MissionSpec` from plain values (NumPy leaves).
+
+    Args:
+        start: ``(x, y, theta)`` [m, m, rad]; the robot starts at rest.
+        goal: ``(x, y)`` [m].
+        targets: float ``[k, 2]`` local targets (:func:`global_plan`).
+        obstacles: sequence of :class:`~jaxnav.scenario.ObstacleSpec`.
+        robot: :class:`RobotParams`.
+        params: :class:`MissionParams` (:func:`make_params`).
+        cfg: :class:`MissionConfig` (slot counts).
+    """
+    from jaxnav.keynodes import pad_key_nodes
+
+    return MissionSpec(
+        start=State(
+            pose=np.asarray(start, dtype=np.float32).reshape(3),
+            vel=np.zeros(2, dtype=np.float32),
+        ),
+        goal=np.asarray(goal, dtype=np.float32).reshape(2),
+        keys=pad_key_nodes(targets, cfg.max_key_nodes),
+        obstacles=make_obstacles(obstacles, cfg.dwa.max_obstacles),
+        robot=RobotParams(*(np.float32(v) for v in robot)),
+        params=params,
+    )
+
+
+def scenario_spec(scenario, cfg: MissionConfig):
+    """``(MissionSpec, PlanResult | None, targets)`` of a :class:`Scenario`."""
+    robot = scenario.robot
+    targets, plan = global_plan(
+        scenario.grid,
+        scenario.start[:2],
+        scenario.goal,
+        scenario.planner,
+        margin=float(robot.radius),
+    )
+    params = make_params(
+        scenario.switch_radius,
+        scenario.goal_tolerance,
+        scenario.sensor_range,
+        scenario.max_time,
+        scenario.stuck_time,
+        scenario.stuck_progress,
+    )
+    spec = make_spec(
+        scenario.start, scenario.goal, targets, scenario.obstacles, robot, params, cfg
+    )
+    return spec, plan, targets
+
+
+def config_for(scenario, base: MissionConfig | None = None) -> MissionConfig:
+    """A :class:`MissionConfig` with enough steps and obstacle slots for a scenario."""
+    base = base or MissionConfig()
+    slots = max(base.dwa.max_obstacles, len(scenario.obstacles))
+    steps = int(np.ceil(scenario.max_time / base.dwa.dt - 1e-9))
+    return replace(base, dwa=replace(base.dwa, max_obstacles=slots), max_steps=steps)
+
+
+def to_numpy(tree):
+    """A pytree of jax arrays as NumPy arrays."""
+    return jax.tree.map(np.asarray, tree)
+
+
+@dataclass(frozen=True, eq=False)
+class MissionResult:
+    """A finished mission on the Python side (NumPy arrays).
+
+    Attributes:
+        metrics: :class:`MissionMetrics` of NumPy scalars.
+        trajectory: f32 ``[steps + 1, 5]`` ``[x, y, theta, v, w]``, row 0 the start.
+        targets: float ``[k, 2]`` local targets (key nodes after the start).
+        plan: the :class:`~jaxnav.astar.PlanResult`, or ``None``.
+        obstacles: the scenario's obstacle specs.
+        dt: [s] step.
+        scenario: the :class:`~jaxnav.scenario.Scenario`, if any.
+    """
+
+    metrics: MissionMetrics
+    trajectory: np.ndarray
+    targets: np.ndarray
+    plan: Any
+    obstacles: tuple
+    dt: float
+    scenario: Any = None
+
+    @property
+    def reason(self) -> str:
+        return REASONS[int(self.metrics.reason)]
+
+    def obstacle_xy(self, step: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(xy [n, 2], active [n])`` of the dynamic discs at a step."""
+        t = step * self.dt
+        t_on = np.asarray(self.metrics.obs_t_on)[: len(self.obstacles)]
+        xy0 = np.array([[o.x, o.y] for o in self.obstacles]).reshape(-1, 2)
+        vel = np.array([[o.vx, o.vy] for o in self.obstacles]).reshape(-1, 2)
+        active = t_on <= t + 1e-9
+        return xy0 + vel * np.maximum(t - t_on, 0.0)[:, None], active
+
+    def to_json(self) -> dict:
+        """Plain data: the metrics, ``reason`` by name and the trajectory rows."""
+        m = self.metrics
+        out = {
+            "success": bool(m.success),
+            "collided": bool(m.collided),
+            "reason": self.reason,
+            "time_s": float(m.time_s),
+            "path_length": float(m.path_length),
+            "min_clearance": float(m.min_clearance),
+            "steps": int(m.steps),
+            "turns": int(m.turns),
+            "mean_abs_dw": float(m.mean_abs_dw),
+            "max_abs_dw": float(m.max_abs_dw),
+            "mean_abs_curvature": float(m.mean_abs_curvature),
+            "key_nodes_reached": int(m.key_idx),
+            "braking_steps": int(m.n_braking),
+            "targets": np.asarray(self.targets, float).tolist(),
+            "trajectory": np.asarray(self.trajectory, float).tolist(),
+        }
+        if self.plan is not None:
+            out["plan"] = {
+                "success": bool(self.plan.success),
+                "reason": self.plan.reason,
+                "length": float(self.plan.length) if self.plan.success else None,
+                "turns": int(self.plan.turns),
+                "time_s": float(self.plan.time_s),
+            }
+        return out
+
+
+def simulate(scenario, cfg: MissionConfig | None = None) -> MissionResult:
+    """Plan and run one :class:`~jaxnav.scenario.Scenario` (``jaxnav simulate``).
+
+    Args:
+        scenario: a validated scenario.
+        cfg: base static config; its step count and obstacle slots are raised to
+            fit the scenario (:func:`config_for`).
+    """
+    cfg = config_for(scenario, cfg)
+    spec, plan, targets = scenario_spec(scenario, cfg)
+    cmap = dwa.make_clearance_map(scenario.grid)
+    m, traj = to_numpy(run_mission(spec, cmap, scenario.weight_params(), cfg))
+    steps = int(m.steps)
+    return MissionResult(
+        metrics=m,
+        trajectory=traj[: steps + 1],
+        targets=np.asarray(targets),
+        plan=plan,
+        obstacles=tuple(scenario.obstacles),
+        dt=cfg.dwa.dt,
+        scenario=scenario,
+    )

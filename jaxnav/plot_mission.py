@@ -1,0 +1,200 @@
+"""Mission figures and the mission GIF (matplotlib Agg canvas, Pillow writer).
+
+Every writer renders to a temporary file beside the target and moves it into place
+with ``os.replace``, so a reader never sees a half-written file.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+from matplotlib.animation import FuncAnimation, PillowWriter
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
+
+from jaxnav.grid import GridMap
+from jaxnav.plot import draw_grid
+
+__all__ = [
+    "plot_mission",
+    "plot_missions",
+    "plot_curvature",
+    "animate_mission",
+    "polyline_curvature",
+]
+
+
+def _save(fig: Figure, path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    FigureCanvasAgg(fig)
+    fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight")
+    os.replace(tmp, path)
+    return path
+
+
+def _draw_obstacles(ax, result, step: int | None = None, label=True):
+    """Dynamic discs: at ``step`` (active only), or, when ``None``, every disc at its
+    spawn point (dashed) and at the end of the run."""
+    if not result.obstacles:
+        return
+    if step is None:
+        for i, o in enumerate(result.obstacles):
+            ax.add_patch(Circle((o.x, o.y), o.radius, fill=False, ls="--", ec="red"))
+            ax.annotate(str(i + 1), (o.x, o.y), fontsize=7, color="red")
+        step = len(result.trajectory) - 1
+    xy, active = result.obstacle_xy(step)
+    for (x, y), on, o in zip(xy, active, result.obstacles, strict=True):
+        if on:
+            ax.add_patch(Circle((x, y), o.radius, color="red", alpha=0.6))
+    if label:
+        ax.plot([], [], "o", color="red", alpha=0.6, label="dynamic obstacles")
+
+
+def _draw_run(ax, result, color, label, plan_color=None, plan_label=None):
+    traj = result.trajectory
+    if plan_color and result.plan is not None and result.plan.success:
+        k = np.asarray(result.plan.key_xy)
+        ax.plot(k[:, 0], k[:, 1], "--", color=plan_color, lw=1.2, label=plan_label)
+    ax.plot(traj[:, 0], traj[:, 1], "-", color=color, lw=1.8, label=label)
+    ax.plot(traj[0, 0], traj[0, 1], "go", ms=6)
+    goal = result.scenario.goal if result.scenario is not None else traj[-1, :2]
+    ax.plot(goal[0], goal[1], "b*", ms=10)
+
+
+def plot_mission(grid: GridMap, result, path, title: str | None = None, paths=()):
+    """PNG of one mission: map, global key-node path, trajectory, obstacles.
+
+    Args:
+        grid: the map.
+        result: a :class:`jaxnav.mission.MissionResult`.
+        path: output PNG.
+        title: figure title (default: the outcome).
+        paths: extra ``(label, xy [n, 2], color)`` polylines (e.g. other A* paths).
+    """
+    fig = Figure(figsize=(6, 6))
+    ax = fig.add_subplot()
+    draw_grid(ax, grid)
+    for label, xy, color in paths:
+        xy = np.asarray(xy)
+        ax.plot(xy[:, 0], xy[:, 1], ":", color=color, lw=1.5, label=label)
+    _draw_run(ax, result, "tab:blue", "fusion trajectory", "tab:orange", "global path")
+    _draw_obstacles(ax, result)
+    m = result.metrics
+    ax.set_title(
+        title
+        or f"{result.reason}: t = {float(m.time_s):.1f} s, "
+        f"L = {float(m.path_length):.1f} m"
+    )
+    ax.legend(loc="best", fontsize=7)
+    return _save(fig, path)
+
+
+def plot_missions(grid: GridMap, results, labels, path, title: str = ""):
+    """PNG of several runs side by side (e.g. traditional vs improved DWA)."""
+    fig = Figure(figsize=(5.5 * len(results), 5))
+    for i, (res, label) in enumerate(zip(results, labels, strict=True)):
+        ax = fig.add_subplot(1, len(results), i + 1)
+        draw_grid(ax, grid)
+        _draw_run(ax, res, "tab:blue", "trajectory", "tab:orange", "global path")
+        _draw_obstacles(ax, res)
+        m = res.metrics
+        ax.set_title(
+            f"{label}\n{res.reason}, t = {float(m.time_s):.1f} s, "
+            f"min clearance {float(m.min_clearance):.2f} m",
+            fontsize=9,
+        )
+        ax.legend(loc="best", fontsize=7)
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)
+
+
+def polyline_curvature(xy, headings=None):
+    """Arc length [m] and absolute curvature [1/m] along a polyline.
+
+    Args:
+        xy: ``[n, 2]`` points [m].
+        headings: optional ``[n]`` headings [rad] (a trajectory); without them the
+            heading is the segment direction (a polyline's curvature is then zero on
+            segments and concentrated at the vertices, drawn as spikes of
+            ``|turn angle| / (mean adjacent segment length)``).
+
+    Returns:
+        ``(s [m-1], kappa [m-1])``: arc length at segment ends and curvature.
+    """
+    xy = np.asarray(xy, dtype=float)
+    ds = np.hypot(*np.diff(xy, axis=0).T)
+    s = np.cumsum(ds)
+    if headings is None:
+        th = np.arctan2(*np.diff(xy, axis=0).T[::-1])
+        turn = np.abs(np.angle(np.exp(1j * np.diff(th))))
+        kappa = np.zeros_like(ds)
+        mean_len = 0.5 * (ds[1:] + ds[:-1])
+        kappa[:-1] = turn / np.maximum(mean_len, 1e-9)
+        return s, kappa
+    dth = np.abs(np.angle(np.exp(1j * np.diff(np.asarray(headings, float)))))
+    return s, np.where(ds > 1e-6, dth / np.maximum(ds, 1e-6), 0.0)
+
+
+def plot_curvature(grid: GridMap, result, path, title: str = ""):
+    """PNG: improved A* polyline vs fusion trajectory, and curvature along each."""
+    fig = Figure(figsize=(11, 5))
+    ax = fig.add_subplot(1, 2, 1)
+    draw_grid(ax, grid)
+    _draw_run(ax, result, "tab:blue", "fusion trajectory", "tab:orange",
+              "improved A* key nodes")  # fmt: skip
+    ax.legend(loc="best", fontsize=7)
+    ax2 = fig.add_subplot(1, 2, 2)
+    if result.plan is not None and result.plan.success:
+        key = np.asarray(result.plan.key_xy, float)
+        s = np.cumsum(np.hypot(*np.diff(key, axis=0).T))[:-1]
+        th = np.arctan2(*np.diff(key, axis=0).T[::-1])
+        turn = np.abs(np.angle(np.exp(1j * np.diff(th))))
+        ax2.stem(s, turn, linefmt="C1-", markerfmt="C1o", basefmt=" ",
+                 label="improved A* polyline: turn angle [rad] at each vertex "
+                 "(curvature there is unbounded, 0 elsewhere)")  # fmt: skip
+    traj = result.trajectory
+    s, k = polyline_curvature(traj[:, :2], traj[:, 2])
+    ax2.plot(s, k, "C0-", lw=1.2, label="fusion trajectory")
+    ax2.set_xlabel("arc length [m]")
+    ax2.set_ylabel("|curvature| [1/m]  /  turn angle [rad]")
+    ax2.set_yscale("symlog", linthresh=0.5)
+    ax2.legend(fontsize=7)
+    if title:
+        fig.suptitle(title)
+    return _save(fig, path)
+
+
+def animate_mission(grid: GridMap, result, path, fps: int = 10, max_frames: int = 150):
+    """Animated GIF of a mission: the robot, its trail and the dynamic discs."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    traj = result.trajectory
+    n = len(traj)
+    frames = np.unique(np.linspace(0, n - 1, min(n, max_frames)).astype(int))
+    fig = Figure(figsize=(5, 5))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    radius = float(result.scenario.robot.radius) if result.scenario else 0.2
+
+    def draw(k):
+        ax.clear()
+        draw_grid(ax, grid)
+        if result.plan is not None and result.plan.success:
+            key = np.asarray(result.plan.key_xy)
+            ax.plot(key[:, 0], key[:, 1], "--", color="tab:orange", lw=1)
+        ax.plot(traj[: k + 1, 0], traj[: k + 1, 1], "-", color="tab:blue", lw=1.5)
+        ax.add_patch(Circle(traj[k, :2], radius, color="tab:blue"))
+        _draw_obstacles(ax, result, step=int(k), label=False)
+        ax.set_title(f"t = {k * result.dt:5.1f} s", fontsize=9)
+
+    anim = FuncAnimation(fig, draw, frames=frames)
+    tmp = path.with_name(f".{path.name}.tmp.gif")
+    anim.save(tmp, writer=PillowWriter(fps=fps))
+    os.replace(tmp, path)
+    return path

@@ -1,0 +1,367 @@
+"""The main job: the paper's tables and figures plus a seeded statistical study.
+
+:func:`reproduce` writes into ``out_dir``: ``tables.csv`` (Tables I-III, traditional
+vs improved A* on the built-in 15x15, 30x30, 45x45 maps), ``fig7.png`` ...
+``fig10.png``, ``fig10.gif``, ``random_scenarios.csv`` (one row per mission),
+``random_summary.csv``, ``results.json`` and ``report.md``. All writes are atomic
+(temporary file, then ``os.replace``). Progress goes to stderr through tqdm.
+
+The statistical study (:func:`random_study`): seeded 30x30 random maps, random start
+and goal, 4 pop-up discs (half of them moving) placed on or near the improved A*
+path; three methods on the same scenarios: traditional A* + traditional DWA
+(phi = 0, the traditional path's key nodes as targets), improved A* + traditional
+DWA, and the fusion (improved A* + Head_smooth, phi > 0). All missions run in one
+flat vmapped batch (:func:`jaxnav.batch.simulate_flat`).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+import tomllib
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["reproduce", "astar_tables", "random_study", "STUDY_WEIGHTS", "METHODS"]
+
+# weights of the built-in scenarios and the study (alpha, beta, gamma, phi); the
+# paper's beta = 0.1 makes this DWA stall in front of obstacles (see report.md)
+STUDY_WEIGHTS = (0.1, 0.3, 0.5, 0.2)
+METHODS = ("traditional A* + traditional DWA", "improved A* + traditional DWA",
+           "fusion (improved A* + Head_smooth)")  # fmt: skip
+DENSITY = 0.1  # obstacle fraction of the random 30x30 maps
+_METHOD_SETUP = (("traditional", 0.0), ("improved", 0.0), ("improved", 1.0))
+
+
+def _write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _csv(rows: list[dict]) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    w.writeheader()
+    w.writerows(rows)
+    return buf.getvalue()
+
+
+def astar_tables(repeats: int = 20) -> list[dict]:
+    """Tables I-III: traditional vs improved A* on the built-in paper maps.
+
+    Returns one row per (map, planner): median planning time over ``repeats`` calls,
+    path length [m], turning points, nodes expanded.
+    """
+    from jaxnav import astar, mapio
+
+    spec = resources.files("jaxnav") / "maps" / "paper_maps.toml"
+    problems = tomllib.loads(spec.read_text(encoding="utf-8"))
+    rows = []
+    for table, name in zip(("I", "II", "III"), sorted(problems), strict=False):
+        grid = mapio.builtin_map(name)
+        (sx, sy), (gx, gy) = problems[name]["start"], problems[name]["goal"]
+        for planner in ("traditional", "improved"):
+            opts = astar.planner_options(planner)
+            times = []
+            for _ in range(repeats):
+                res = astar.plan(grid, (sy, sx), (gy, gx), opts)
+                times.append(res.time_s)
+            rows.append({
+                "table": table, "map": name, "planner": planner,
+                "time_ms": 1e3 * statistics.median(times),
+                "length_m": res.length, "turns": res.turns,
+                "expanded": res.expanded, "success": res.success,
+            })  # fmt: skip
+    return rows
+
+
+def _study_scenario(seed: int, n_obstacles: int = 4):
+    """One seeded random scenario: (grid, start, goal, obstacles) or None."""
+    from jaxnav import mapio, mission
+    from jaxnav.scenario import ObstacleSpec
+
+    rng = np.random.default_rng(seed)
+    size = 30
+    for _ in range(20):
+        s, g = rng.integers(1, size - 1, (2, 2))
+        if np.hypot(*(s - g)) >= 15:
+            break
+    try:
+        grid = mapio.random_map(
+            size, size, DENSITY, seed, tuple(s), tuple(g), connect=True
+        )
+    except ValueError:
+        return None
+    start = (s[1] + 0.5, s[0] + 0.5, rng.uniform(-np.pi, np.pi))
+    goal = (g[1] + 0.5, g[0] + 0.5)
+    _, plan = mission.global_plan(grid, start[:2], goal, "improved", 0.2)
+    if plan is None or not plan.success:
+        return None
+    path = plan.xy
+    obstacles = []
+    for frac in np.sort(rng.uniform(0.2, 0.85, n_obstacles)):
+        x, y = path[int(frac * (len(path) - 1))] + rng.normal(0.0, 0.25, 2)
+        speed = rng.uniform(0.1, 0.2) if rng.random() < 0.5 else 0.0
+        ang = rng.uniform(-np.pi, np.pi)
+        obstacles.append(ObstacleSpec(float(x), float(y), 0.3, speed * np.cos(ang),
+                                      speed * np.sin(ang), np.inf, 3.0))  # fmt: skip
+    return grid, start, goal, obstacles
+
+
+def random_study(n: int = 200, seed: int = 0, max_steps: int = 1200, progress=True):
+    """The >= 200-scenario statistics (see the module docstring); maps are 30x30 at
+    ``DENSITY`` obstacle fraction, start and goal >= 15 m apart, 4 discs of 0.3 m
+    that pop up 3 m ahead of the robot.
+
+    Returns:
+        ``(rows, summary, info)``: one dict per mission, one per method, and the
+        settings used.
+    """
+    import jax
+    from tqdm import tqdm
+
+    from jaxnav import batch, dwa, mission, presets
+    from jaxnav.types import Weights
+
+    cfg = mission.MissionConfig(max_steps=max_steps, max_key_nodes=64)
+    robot = presets.paper_robot()
+    params = mission.make_params(max_time=max_steps * cfg.dwa.dt)
+    specs, cmaps, weights, meta = [], [], [], []
+    a, b, c, phi = STUDY_WEIGHTS
+    bar = tqdm(total=n, desc="random scenarios", disable=not progress, file=sys.stderr)
+    i = 0
+    while len(meta) < 3 * n:
+        sc = _study_scenario(seed + i)
+        i += 1
+        if sc is None:
+            continue
+        grid, start, goal, obs = sc
+        cm = dwa.make_clearance_map(grid)
+        for m, (planner, use_phi) in enumerate(_METHOD_SETUP):
+            targets, plan = mission.global_plan(grid, start[:2], goal, planner, 0.2)
+            spec = mission.make_spec(start, goal, targets, obs, robot, params, cfg)
+            specs.append(spec)
+            cmaps.append(cm)
+            weights.append(Weights(*np.float32([a, b, c, phi * use_phi])))
+            meta.append({"seed": seed + i - 1, "method": METHODS[m],
+                         "plan_length": plan.length, "plan_turns": plan.turns})
+        bar.update(1)
+    bar.close()
+    def stack(xs):
+        return jax.tree.map(lambda *v: np.stack(v), *xs)
+
+    t0 = time.perf_counter()
+    met, _, steps_run = batch.simulate_flat(
+        stack(specs), batch.stack_clearance_maps(cmaps), stack(weights), cfg,
+        per_robot_map=True, chunk=150,
+    )  # fmt: skip
+    wall = time.perf_counter() - t0
+    rows = []
+    for k, info in enumerate(meta):
+        rows.append({**info, "reason": mission.REASONS[int(met.reason[k])],
+                     **{f: float(getattr(met, f)[k]) for f in (
+                         "time_s", "path_length", "mean_abs_dw", "max_abs_dw",
+                         "mean_abs_curvature", "min_clearance")},
+                     "turns": int(met.turns[k])})  # fmt: skip
+    ok_all = {
+        s for s in {r["seed"] for r in rows}
+        if all(r["reason"] == "success" for r in rows if r["seed"] == s)
+    }
+    summary = []
+    for name in METHODS:
+        rs = [r for r in rows if r["method"] == name]
+        succ = [r for r in rs if r["reason"] == "success"]
+        common = [r for r in succ if r["seed"] in ok_all]
+        def mean(xs, f):
+            return float(np.mean([x[f] for x in xs])) if xs else float("nan")
+
+        summary.append({
+            "method": name, "n": len(rs),
+            "success_rate": len(succ) / len(rs),
+            "collision_rate": sum(r["reason"] == "collision" for r in rs) / len(rs),
+            "stuck_rate": sum(r["reason"] == "stuck" for r in rs) / len(rs),
+            "timeout_rate": sum(r["reason"] == "timeout" for r in rs) / len(rs),
+            "n_common_success": len(common),
+            "time_s_common": mean(common, "time_s"),
+            "path_length_common": mean(common, "path_length"),
+            "mean_abs_dw_common": mean(common, "mean_abs_dw"),
+            "curvature_common": mean(common, "mean_abs_curvature"),
+            "time_s_success": mean(succ, "time_s"),
+            "path_length_success": mean(succ, "path_length"),
+        })  # fmt: skip
+    info = {"n_scenarios": n, "first_seed": seed, "seeds_tried": i,
+            "max_steps": max_steps, "dt": cfg.dwa.dt, "weights": STUDY_WEIGHTS,
+            "missions": len(rows), "scan_steps_run": steps_run,
+            "batch_wall_s": wall}  # fmt: skip
+    return rows, summary, info
+
+
+def _figure_runs(out: Path, cfg, progress: bool) -> dict:
+    """Figs 7-10 and the GIF from the built-in scenarios."""
+    from dataclasses import replace
+
+    from tqdm import tqdm
+
+    from jaxnav import mission, plot_mission
+    from jaxnav.astar import plan_xy, planner_options
+    from jaxnav.scenario import load_scenario
+    from jaxnav.types import Weights
+
+    results = {}
+    steps = tqdm(total=5, desc="figures", disable=not progress, file=sys.stderr)
+    sc7 = load_scenario("fig7")
+    r7 = mission.simulate(sc7, cfg)
+    trad = plan_xy(sc7.grid, sc7.start[:2], sc7.goal, planner_options("traditional"))
+    impr = plan_xy(sc7.grid, sc7.start[:2], sc7.goal, planner_options("improved"))
+    blocked = {}
+    for name, p in (("traditional", trad), ("improved", impr)):
+        d = [np.min(np.hypot(*(p.xy - (o.x, o.y)).T)) for o in sc7.obstacles]
+        near = zip(d, sc7.obstacles, strict=True)
+        blocked[name] = [bool(x < o.radius + 0.7) for x, o in near]
+    plot_mission.plot_mission(
+        sc7.grid, r7, out / "fig7.png",
+        title=f"Fig. 7: discs on both A* paths; fusion: {r7.reason}",
+        paths=[("traditional A* path", trad.xy, "tab:purple")],
+    )  # fmt: skip
+    results["fig7"] = {**r7.to_json(), "discs_on_path": blocked}
+    steps.update(1)
+    sc8 = load_scenario("fig8")
+    w_trad = Weights(*(sc8.weights[:3] + (0.0,)))
+    sc8_trad = replace(sc8, planner="none", weights=w_trad)
+    r8t, r8i = mission.simulate(sc8_trad, cfg), mission.simulate(sc8, cfg)
+    plot_mission.plot_missions(
+        sc8.grid, [r8t, r8i],
+        ["traditional DWA (phi = 0, goal as target)",
+         "improved DWA (phi > 0, improved A* key nodes)"],
+        out / "fig8.png", "Fig. 8: a wide obstacle group",
+    )  # fmt: skip
+    results["fig8_traditional"], results["fig8_improved"] = r8t.to_json(), r8i.to_json()
+    steps.update(1)
+    sc9 = load_scenario("fig9")
+    r9 = mission.simulate(sc9, cfg)
+    plot_mission.plot_curvature(sc9.grid, r9, out / "fig9.png",
+                                "Fig. 9: improved A* polyline vs fusion trajectory")
+    s, k = plot_mission.polyline_curvature(r9.plan.key_xy)
+    results["fig9"] = {**r9.to_json(), "polyline_max_vertex_curvature": float(k.max()),
+                       "polyline_turn_angles_deg": np.degrees(
+                           np.abs(np.angle(np.exp(1j * np.diff(np.arctan2(
+                               *np.diff(r9.plan.key_xy, axis=0).T[::-1])))))).tolist()}
+    steps.update(1)
+    sc10 = load_scenario("fig10")
+    r10 = mission.simulate(sc10, cfg)
+    plot_mission.plot_mission(sc10.grid, r10, out / "fig10.png",
+                              title=f"Fig. 10: four pop-up discs; {r10.reason}")
+    results["fig10"] = r10.to_json()
+    steps.update(1)
+    plot_mission.animate_mission(sc10.grid, r10, out / "fig10.gif")
+    steps.update(1)
+    steps.close()
+    for v in results.values():
+        v.pop("trajectory", None)
+    return results
+
+
+def _versions() -> dict:
+    import jax
+
+    import jaxnav
+
+    return {
+        "jax": jax.__version__,
+        "numpy": np.__version__,
+        "jaxnav": jaxnav.__version__,
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "backend": jax.default_backend(),
+    }
+
+
+def _md_table(rows: list[dict], fmt: str = ".3g") -> str:
+    keys = list(rows[0])
+    out = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    for r in rows:
+        cells = [format(v, fmt) if isinstance(v, float) else str(v) for v in r.values()]
+        out.append("| " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
+def _report(tables, figs, study, versions, settings) -> str:
+    rows, summary, info = study
+    fig_rows = [
+        {"run": k, **{f: v[f] for f in ("reason", "time_s", "path_length",
+                                         "min_clearance", "turns", "mean_abs_dw",
+                                         "mean_abs_curvature")}}
+        for k, v in figs.items()
+    ]  # fmt: skip
+    return "\n\n".join([
+        "# jaxnav reproduce report",
+        f"Settings: `{json.dumps(settings)}`  \nVersions: `{json.dumps(versions)}`",
+        "## Tables I-III: traditional vs improved A* (built-in maps; the paper's "
+        "maps are not published, see jaxnav/maps/paper_maps.toml)",
+        _md_table(tables),
+        "## Figs. 7-10 (built-in scenarios jaxnav/scenarios/fig*.toml)",
+        _md_table(fig_rows),
+        "Fig. 7 discs within 0.7 m of each A* path (traditional, improved): "
+        f"`{figs['fig7']['discs_on_path']}`. Fig. 9 improved A* turn angles [deg]: "
+        f"`{[round(a, 1) for a in figs['fig9']['polyline_turn_angles_deg']]}`.",
+        "## Random scenarios",
+        f"Inputs: `{json.dumps(info)}`. Weights (alpha, beta, gamma, phi) = "
+        f"{STUDY_WEIGHTS}; the traditional-DWA methods use phi = 0. Time, length, "
+        "|dw| and curvature `_common` are means over the scenarios that all three "
+        "methods solved; `_success` over each method's own successes.",
+        _md_table(summary),
+        "Note: with the paper's weights (0.4, 0.1, 0.5) this DWA slows down and stalls "
+        "in front of obstacles on its line (the clearance term rewards slower, shorter "
+        "rollouts more than the velocity term rewards speed), so the study and the "
+        "built-in scenarios use the weights above, chosen from a small sweep of a "
+        "head-on obstacle case. Results are reported as they come out.",
+    ]) + "\n"  # fmt: skip
+
+
+def reproduce(out_dir="reproduce_out", quick: bool = False, progress: bool = True):
+    """Run the main job and write every output (see the module docstring).
+
+    Args:
+        out_dir: output folder (created).
+        quick: reduced setting for tests (3 A* repeats, 6 random scenarios, shorter
+            missions); the figures still come from the full built-in scenarios.
+        progress: tqdm progress bars on stderr.
+
+    Returns:
+        A dict with ``tables``, ``figures``, ``summary``, ``info``, ``files``.
+    """
+    from jaxnav import mission
+
+    t0 = time.perf_counter()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    settings = {"quick": quick, "a_star_repeats": 3 if quick else 20,
+                "n_random": 6 if quick else 200,
+                "random_max_steps": 300 if quick else 1200}  # fmt: skip
+    tables = astar_tables(settings["a_star_repeats"])
+    _write_text(out / "tables.csv", _csv(tables))
+    cfg = mission.MissionConfig(max_steps=1200, max_key_nodes=64)
+    figs = _figure_runs(out, cfg, progress)
+    study = random_study(settings["n_random"], 0, settings["random_max_steps"],
+                         progress)  # fmt: skip
+    rows, summary, info = study
+    _write_text(out / "random_scenarios.csv", _csv(rows))
+    _write_text(out / "random_summary.csv", _csv(summary))
+    versions = _versions()
+    settings["wall_s"] = time.perf_counter() - t0
+    result = {"tables": tables, "figures": figs, "summary": summary, "info": info,
+              "settings": settings, "versions": versions}  # fmt: skip
+    _write_text(out / "results.json", json.dumps(result, indent=1, default=float))
+    _write_text(out / "report.md", _report(tables, figs, study, versions, settings))
+    files = [p.name for p in out.iterdir() if not p.name.startswith(".")]
+    result["files"] = sorted(files)
+    return result

@@ -1,0 +1,404 @@
+"""TOML scenario files -> validated frozen dataclasses.
+
+A scenario is one mission: a map, a start pose, a goal, a robot, evaluation weights, a
+global planner and a list of dynamic obstacles. The contract (every key is checked;
+unknown keys are errors)::
+
+    [map]                 # exactly one of file / rows
+    file = "room.map"     # MovingAI .map, ROS .yaml, .npy, .txt, .png, relative to
+                          # the scenario file, or a built-in map name
+    rows = ["..@.", "...."]   # inline rows: '.' free, '@' blocked (MovingAI
+                              # characters), first row at y = 0
+    resolution = 1.0      # [m/cell], default 1.0 (a ROS yaml carries its own)
+
+    [start]               # x, y [m] required; theta [rad] default 0
+    [goal]                # x, y [m] required
+
+    [robot]               # preset = "paper" (default) + any RobotParams field
+                          # (v_min, v_max, w_max, acc_v, acc_w, brake_v, brake_w,
+                          #  radius, safety, clearance_cap) as a number
+    [weights]             # heading, velocity, clearance, smooth; missing: preset's
+
+    [planner]
+    global = "improved"   # "traditional" | "improved" | "none" (default "improved")
+    switch_radius = 1.0   # [m] advance to the next key node within this distance
+    goal_tolerance = 1.0  # [m] success when the robot centre is this close to the goal
+    sensor_range = inf    # [m] the DWA sees dynamic obstacles within this range
+    max_time = 120.0      # [s] mission time limit (timeout); steps = max_time / dt
+    stuck_time = 20.0     # [s] window for the "stuck" check
+    stuck_progress = 0.1  # [m] least progress toward the goal over that window
+
+    [[obstacles]]         # dynamic discs, unknown to the global planner
+    x = 7.5               # [m] position at the time it appears (required)
+    y = 7.0               # [m] (required)
+    radius = 0.3          # [m] default 0.3 (the paper's obstacle radius)
+    vx = 0.0              # [m/s] constant velocity once active, default 0
+    vy = 0.0
+    appear_at = 0.0       # [s] pops up at this time (default 0, or never when a
+                          #     trigger is given) ...
+    trigger = 2.0         # [m] ... or when the robot centre comes within this
+                          #     distance of (x, y) (default: never)
+
+An obstacle is active from the first step at which ``t >= appear_at`` or the robot is
+within ``trigger`` of it, and then stays active, moving at (vx, vy) from (x, y).
+
+Coordinates are world metres in the map's convention (:mod:`jaxnav.grid`). Every error
+is a :class:`ScenarioError` naming the file, the key (``obstacles[2].vx``) and the
+value.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from jaxnav import grid as gridmod
+from jaxnav.types import RobotParams, Weights
+
+__all__ = [
+    "ScenarioError",
+    "ObstacleSpec",
+    "Scenario",
+    "load_scenario",
+    "parse_scenario",
+    "ROBOT_FIELDS",
+    "WEIGHT_FIELDS",
+    "PLANNERS",
+]
+
+ROBOT_FIELDS = RobotParams._fields
+WEIGHT_FIELDS = Weights._fields
+PLANNERS = ("traditional", "improved", "none")
+
+_SECTIONS = ("map", "start", "goal", "robot", "weights", "planner", "obstacles")
+_PLANNER_DEFAULTS = {
+    "global": "improved",
+    "switch_radius": 1.0,
+    "goal_tolerance": 1.0,
+    "sensor_range": math.inf,
+    "max_time": 120.0,
+    "stuck_time": 20.0,
+    "stuck_progress": 0.1,
+}
+_OBSTACLE_KEYS = ("x", "y", "radius", "vx", "vy", "appear_at", "trigger")
+
+
+class ScenarioError(ValueError):
+    """A scenario file or dict is malformed; the message names file, key and value."""
+
+
+@dataclass(frozen=True)
+class ObstacleSpec:
+    """One dynamic disc obstacle (world metres, seconds)."""
+
+    x: float
+    y: float
+    radius: float = 0.3
+    vx: float = 0.0
+    vy: float = 0.0
+    appear_at: float = 0.0  # [s] active from this time (inf: only by trigger)
+    trigger: float = math.inf  # [m] or once the robot is this close
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A validated scenario. ``robot`` and ``weights`` hold plain floats."""
+
+    source: str
+    grid: gridmod.GridMap
+    map_ref: str  # the map file / built-in name, or "<rows>"
+    start: tuple[float, float, float]  # x [m], y [m], theta [rad]
+    goal: tuple[float, float]  # [m]
+    robot_preset: str
+    robot: RobotParams  # floats
+    weights: Weights  # floats
+    planner: str
+    switch_radius: float
+    goal_tolerance: float
+    sensor_range: float
+    max_time: float
+    stuck_time: float
+    stuck_progress: float
+    obstacles: tuple[ObstacleSpec, ...]
+
+    def robot_params(self) -> RobotParams:
+        """The robot limits as float32 NumPy scalars (pytree leaves)."""
+        return RobotParams(*(np.float32(v) for v in self.robot))
+
+    def weight_params(self) -> Weights:
+        """The weights as float32 NumPy scalars (pytree leaves)."""
+        return Weights(*(np.float32(v) for v in self.weights))
+
+    def to_dict(self) -> dict:
+        """The resolved scenario as plain data (for reports)."""
+        return {
+            "source": self.source,
+            "map": self.map_ref,
+            "map_shape": list(self.grid.shape),
+            "resolution": self.grid.resolution,
+            "start": list(self.start),
+            "goal": list(self.goal),
+            "robot_preset": self.robot_preset,
+            "robot": dict(zip(ROBOT_FIELDS, map(float, self.robot), strict=True)),
+            "weights": dict(zip(WEIGHT_FIELDS, map(float, self.weights), strict=True)),
+            "planner": self.planner,
+            "switch_radius": self.switch_radius,
+            "goal_tolerance": self.goal_tolerance,
+            "sensor_range": self.sensor_range,
+            "max_time": self.max_time,
+            "stuck_time": self.stuck_time,
+            "stuck_progress": self.stuck_progress,
+            "obstacles": [o.__dict__.copy() for o in self.obstacles],
+        }
+
+
+def load_scenario(path) -> Scenario:
+    """Read and validate a scenario TOML file (map paths relative to it).
+
+    A bare name without a directory that is not a file is looked up among the
+    built-in scenarios shipped in ``jaxnav/scenarios`` (``"fig10"`` or
+    ``"fig10.toml"``).
+    """
+    path = Path(path)
+    if not path.is_file():
+        builtin = Path(__file__).parent / "scenarios" / path.name
+        if builtin.suffix != ".toml":
+            builtin = builtin.with_suffix(".toml")
+        if path.parent == Path(".") and builtin.is_file():
+            path = builtin
+        else:
+            raise ScenarioError(f"{path}: scenario file not found")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: invalid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{path}: not UTF-8 text: {exc}") from None
+    return parse_scenario(data, source=str(path), base_dir=path.parent)
+
+
+def parse_scenario(data: dict, source: str = "<dict>", base_dir=None) -> Scenario:
+    """Validate a scenario given as a dict (the parsed TOML).
+
+    Args:
+        data: the parsed TOML table.
+        source: name used in error messages (the file path).
+        base_dir: directory map files are relative to (default: current directory).
+    """
+    from jaxnav import presets  # JAX side; imported here to keep parsing light
+
+    ctx = _Ctx(source)
+    ctx.table(data, "", _SECTIONS)
+    grid, map_ref = _parse_map(ctx, data.get("map"), base_dir)
+
+    start_t = ctx.section(data, "start", required=True)
+    ctx.table(start_t, "start", ("x", "y", "theta"))
+    start = (
+        ctx.number(start_t, "start", "x"),
+        ctx.number(start_t, "start", "y"),
+        ctx.number(start_t, "start", "theta", 0.0),
+    )
+    goal_t = ctx.section(data, "goal", required=True)
+    ctx.table(goal_t, "goal", ("x", "y"))
+    goal = (ctx.number(goal_t, "goal", "x"), ctx.number(goal_t, "goal", "y"))
+
+    robot_t = ctx.section(data, "robot")
+    ctx.table(robot_t, "robot", ("preset", *ROBOT_FIELDS))
+    preset = robot_t.get("preset", "paper")
+    if preset != "paper":
+        ctx.fail("robot.preset", preset, "unknown robot preset (known: 'paper')")
+    base = presets.paper_robot()
+    robot = RobotParams(
+        *(
+            ctx.number(robot_t, "robot", f, float(getattr(base, f)))
+            for f in ROBOT_FIELDS
+        )
+    )
+    for f in ("v_max", "w_max", "acc_v", "acc_w", "brake_v", "brake_w", "radius"):
+        if not getattr(robot, f) > 0:
+            ctx.fail(f"robot.{f}", getattr(robot, f), "must be > 0")
+    if robot.v_min > robot.v_max:
+        ctx.fail("robot.v_min", robot.v_min, f"must be <= v_max = {robot.v_max}")
+
+    weights_t = ctx.section(data, "weights")
+    ctx.table(weights_t, "weights", WEIGHT_FIELDS)
+    base_w = presets.paper_weights()
+    weights = Weights(
+        *(
+            ctx.number(weights_t, "weights", f, float(getattr(base_w, f)))
+            for f in WEIGHT_FIELDS
+        )
+    )
+    for f in WEIGHT_FIELDS:
+        if getattr(weights, f) < 0:
+            ctx.fail(f"weights.{f}", getattr(weights, f), "must be >= 0")
+
+    planner_t = ctx.section(data, "planner")
+    ctx.table(planner_t, "planner", tuple(_PLANNER_DEFAULTS))
+    planner = planner_t.get("global", _PLANNER_DEFAULTS["global"])
+    if planner not in PLANNERS:
+        ctx.fail("planner.global", planner, f"must be one of {PLANNERS}")
+    opts = {
+        k: ctx.number(planner_t, "planner", k, d)
+        for k, d in _PLANNER_DEFAULTS.items()
+        if k != "global"
+    }
+    for k, v in opts.items():
+        if not v > 0:
+            ctx.fail(f"planner.{k}", v, "must be > 0")
+    if not math.isfinite(opts["max_time"]):
+        ctx.fail("planner.max_time", opts["max_time"], "must be finite")
+
+    obstacles = _parse_obstacles(ctx, data.get("obstacles", []))
+    _check_point(ctx, grid, "start", start[:2], robot.radius, obstacles, True)
+    _check_point(ctx, grid, "goal", goal, robot.radius, obstacles, False)
+    return Scenario(
+        source=source,
+        grid=grid,
+        map_ref=map_ref,
+        start=start,
+        goal=goal,
+        robot_preset=preset,
+        robot=robot,
+        weights=weights,
+        planner=planner,
+        obstacles=obstacles,
+        **opts,
+    )
+
+
+class _Ctx:
+    """Error reporting and typed lookups bound to one source."""
+
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, key: str, value, why: str):
+        raise ScenarioError(f"{self.source}: {key} = {value!r}: {why}")
+
+    def table(self, t, name: str, allowed):
+        if not isinstance(t, dict):
+            self.fail(name or "<top>", t, "must be a table")
+        for k in t:
+            if k not in allowed:
+                full = f"{name}.{k}" if name else k
+                self.fail(full, t[k], f"unknown key (allowed: {', '.join(allowed)})")
+
+    def section(self, data: dict, name: str, required: bool = False) -> dict:
+        if name not in data:
+            if required:
+                raise ScenarioError(f"{self.source}: [{name}] section is missing")
+            return {}
+        t = data[name]
+        if not isinstance(t, dict):
+            self.fail(name, t, "must be a table")
+        return t
+
+    def number(self, t: dict, name: str, key: str, default=None) -> float:
+        full = f"{name}.{key}"
+        if key not in t:
+            if default is None:
+                raise ScenarioError(f"{self.source}: {full} is required")
+            return float(default)
+        v = t[key]
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            self.fail(full, v, "must be a number")
+        if math.isnan(v):
+            self.fail(full, v, "must not be NaN")
+        return float(v)
+
+
+def _parse_map(ctx: _Ctx, t, base_dir):
+    from jaxnav import mapio
+
+    if t is None:
+        raise ScenarioError(f"{ctx.source}: [map] section is missing")
+    ctx.table(t, "map", ("file", "rows", "resolution"))
+    if ("file" in t) == ("rows" in t):
+        ctx.fail("map", sorted(t), "give exactly one of 'file' or 'rows'")
+    res = ctx.number(t, "map", "resolution", 1.0)
+    if not (res > 0 and math.isfinite(res)):
+        ctx.fail("map.resolution", res, "must be a finite number > 0")
+    if "rows" in t:
+        rows = t["rows"]
+        if not (isinstance(rows, list) and rows and _all_str(rows)):
+            ctx.fail("map.rows", rows, "must be a non-empty list of strings")
+        try:
+            grid = mapio.rows_to_grid(rows, res, name=f"{ctx.source} map.rows")
+        except ValueError as exc:
+            ctx.fail("map.rows", rows, str(exc))
+        return grid, "<rows>"
+    ref = t["file"]
+    if not isinstance(ref, str) or not ref:
+        ctx.fail("map.file", ref, "must be a non-empty string")
+    path = Path(base_dir or ".") / ref
+    target = str(path) if path.exists() else ref  # else: a built-in map name
+    try:
+        grid = mapio.load_map(target)
+    except (ValueError, OSError) as exc:
+        ctx.fail("map.file", ref, f"cannot load map: {exc}")
+    if "resolution" in t and not str(target).endswith((".yaml", ".yml")):
+        grid = gridmod.GridMap(grid.occupied, res, grid.origin, grid.y_down, grid.name)
+    return grid, ref
+
+
+def _all_str(items) -> bool:
+    return all(isinstance(r, str) for r in items)
+
+
+def _parse_obstacles(ctx: _Ctx, items) -> tuple[ObstacleSpec, ...]:
+    if not isinstance(items, list):
+        ctx.fail("obstacles", items, "must be an array of tables [[obstacles]]")
+    out = []
+    for i, t in enumerate(items):
+        name = f"obstacles[{i}]"
+        ctx.table(t, name, _OBSTACLE_KEYS)
+        trigger = ctx.number(t, name, "trigger", math.inf)
+        spec = ObstacleSpec(
+            x=ctx.number(t, name, "x"),
+            y=ctx.number(t, name, "y"),
+            radius=ctx.number(t, name, "radius", 0.3),
+            vx=ctx.number(t, name, "vx", 0.0),
+            vy=ctx.number(t, name, "vy", 0.0),
+            appear_at=ctx.number(
+                t, name, "appear_at", 0.0 if math.isinf(trigger) else math.inf
+            ),
+            trigger=trigger,
+        )
+        for k in ("x", "y", "vx", "vy"):
+            if not math.isfinite(getattr(spec, k)):
+                ctx.fail(f"{name}.{k}", getattr(spec, k), "must be finite")
+        if not (spec.radius > 0 and math.isfinite(spec.radius)):
+            ctx.fail(f"{name}.radius", spec.radius, "must be a finite number > 0")
+        if math.isnan(spec.appear_at) or spec.appear_at < 0:
+            ctx.fail(f"{name}.appear_at", spec.appear_at, "must be >= 0")
+        if not spec.trigger > 0:
+            ctx.fail(f"{name}.trigger", spec.trigger, "must be > 0")
+        out.append(spec)
+    return tuple(out)
+
+
+def _check_point(ctx, grid, name, xy, radius, obstacles, is_start):
+    cell = gridmod.world_to_cell(grid, np.asarray(xy))
+    if not gridmod.in_bounds(grid, cell):
+        x0, x1, y0, y1 = grid.extent
+        ctx.fail(name, list(xy), f"outside the map [{x0}, {x1}) x [{y0}, {y1})")
+    if not gridmod.is_free(grid, cell):
+        ctx.fail(name, list(xy), f"inside a blocked cell (row, col) = {tuple(cell)}")
+    for i, o in enumerate(obstacles):
+        # the robot's start disc may not overlap an obstacle active at t = 0; the
+        # goal may not lie inside a disc that never moves (it could never be reached)
+        d = math.hypot(xy[0] - o.x, xy[1] - o.y)
+        if is_start:
+            triggered = math.isfinite(o.trigger) and d <= o.trigger
+            bad = d < o.radius + radius and (o.appear_at == 0 or triggered)
+        else:
+            bad = d < o.radius and o.vx == 0 and o.vy == 0
+        if bad:
+            ctx.fail(
+                name, list(xy), f"inside obstacles[{i}] at ({o.x}, {o.y}) r={o.radius}"
+            )
