@@ -207,11 +207,71 @@ def _scen_summary(results: list[dict], planner: str) -> dict:
     }
 
 
+# --------------------------------------------------------------------- simulate
+
+
+def _add_simulate(subparsers) -> None:
+    p = subparsers.add_parser(
+        "simulate", help="run one closed-loop mission from a scenario TOML file"
+    )
+    p.add_argument("scenario", help="a scenario .toml file or a built-in name (fig10)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--plot", metavar="FILE.png", help="write a figure of the run")
+    p.add_argument("--gif", metavar="FILE.gif", help="write an animation of the run")
+
+
+def _cmd_simulate(args) -> int:
+    from jaxnav import mission, plot_mission, scenario
+
+    scen = scenario.load_scenario(args.scenario)
+    result = mission.simulate(scen)
+    if args.plot:
+        plot_mission.plot_mission(scen.grid, result, args.plot)
+    if args.gif:
+        plot_mission.animate_mission(scen.grid, result, args.gif)
+    out = result.to_json()
+    if args.json:
+        print(json.dumps(out))
+    else:
+        for key in ("success", "collided", "reason", "time_s", "path_length",
+                    "min_clearance", "steps"):  # fmt: skip
+            value = out[key]
+            text = f"{value:.3f}" if isinstance(value, float) else str(value)
+            print(f"{key:<14} {text}")
+    return 0
+
+
+# -------------------------------------------------------------------- reproduce
+
+
+def _add_reproduce(subparsers) -> None:
+    p = subparsers.add_parser(
+        "reproduce", help="the paper's experiments on built-in maps (main job)"
+    )
+    p.add_argument("--out", default="reproduce_out", metavar="DIR",
+                   help="output folder (default: reproduce_out)")  # fmt: skip
+    p.add_argument(
+        "--quick", action="store_true", help="reduced setting for a smoke test"
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def _cmd_reproduce(args) -> int:
+    from jaxnav import reproduce
+
+    res = reproduce.reproduce(args.out, quick=args.quick, progress=not args.no_progress)
+    print(f"wrote {len(res['files'])} files to {args.out}/ (report: "
+          f"{os.path.join(args.out, 'report.md')})")  # fmt: skip
+    return 0
+
+
 # ---------------------------------------------------------------------- driver
 
 COMMANDS: list[tuple[str, Callable, Callable]] = [
     ("plan", _add_plan, _cmd_plan),
     ("scen", _add_scen, _cmd_scen),
+    ("simulate", _add_simulate, _cmd_simulate),
+    ("reproduce", _add_reproduce, _cmd_reproduce),
 ]
 
 

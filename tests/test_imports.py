@@ -104,3 +104,15 @@ def test_importing_numpy_modules_loads_no_jax_at_run_time():
         [sys.executable, "-c", code], capture_output=True, text=True, timeout=120
     )
     assert result.returncode == 0, result.stderr
+
+
+def test_every_public_name_resolves_to_its_module():
+    import importlib
+
+    import jaxnav
+
+    for name, module in jaxnav._EXPORTS.items():
+        obj = getattr(jaxnav, name)
+        assert obj is getattr(importlib.import_module(f"jaxnav.{module}"), name)
+    with pytest.raises(AttributeError, match="no_such_name"):
+        jaxnav.no_such_name  # noqa: B018
