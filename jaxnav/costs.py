@@ -19,6 +19,18 @@ Normalisation runs over the admissible samples only; inadmissible samples get
 normalised terms 0. ``"sum"`` (Fox et al., default) divides each term by its sum, which
 presumes non-negative terms (true for ``v_min >= 0``); ``"minmax"`` maps each term's
 admissible range to ``[0, 1]``. A zero sum or range gives 0 for that term, never NaN.
+
+Known limitation (measured on the built-in scenarios): ``gap`` is the minimum
+clearance over a fixed-*time* rollout, so for a robot approaching an obstacle a
+slower sample (a shorter rollout) always has the larger Dist, while turning within
+one window (+-5 deg/s) barely changes it. With the paper's weights (gamma 0.5 >
+beta 0.1) the DWA therefore decelerates in front of a disc on its line and creeps
+up to ``gap = safety``, where only rotations in place stay admissible and Head keeps
+it facing the disc. Fox et al.'s ``dist(v, w)``, the arc length to the first
+obstacle on the curvature ``w / v`` over a fixed look-ahead length, has no such
+speed bias; it needs a per-rollout quantity from :mod:`jaxnav.dwa`, so it is not
+computed here. Capping Dist lower, scoring ``gap - safety``, or ``"minmax"`` do not
+remove the stall.
 """
 
 from __future__ import annotations

@@ -37,7 +37,10 @@ __all__ = ["reproduce", "astar_tables", "random_study", "STUDY_WEIGHTS", "METHOD
 STUDY_WEIGHTS = (0.1, 0.3, 0.5, 0.2)
 METHODS = ("traditional A* + traditional DWA", "improved A* + traditional DWA",
            "fusion (improved A* + Head_smooth)")  # fmt: skip
-DENSITY = 0.1  # obstacle fraction of the random 30x30 maps
+# obstacle fraction of the random 30x30 maps: the issue's 20 % gives 61-77 % "stuck"
+# missions (DWA local minima among the dense blocks, none of them blocked by the discs),
+# so the study runs at 10 %; random_study(density=0.2) reproduces the 20 % numbers
+DENSITY = 0.1
 _METHOD_SETUP = (("traditional", 0.0), ("improved", 0.0), ("improved", 1.0))
 
 
@@ -84,52 +87,22 @@ def astar_tables(repeats: int = 20) -> list[dict]:
     return rows
 
 
-def _study_scenario(seed: int, n_obstacles: int = 4):
-    """One seeded random scenario: (grid, start, goal, obstacles) or None."""
-    from jaxnav import mapio, mission
-    from jaxnav.scenario import ObstacleSpec
-
-    rng = np.random.default_rng(seed)
-    size = 30
-    for _ in range(20):
-        s, g = rng.integers(1, size - 1, (2, 2))
-        if np.hypot(*(s - g)) >= 15:
-            break
-    try:
-        grid = mapio.random_map(
-            size, size, DENSITY, seed, tuple(s), tuple(g), connect=True
-        )
-    except ValueError:
-        return None
-    start = (s[1] + 0.5, s[0] + 0.5, rng.uniform(-np.pi, np.pi))
-    goal = (g[1] + 0.5, g[0] + 0.5)
-    _, plan = mission.global_plan(grid, start[:2], goal, "improved", 0.2)
-    if plan is None or not plan.success:
-        return None
-    path = plan.xy
-    obstacles = []
-    for frac in np.sort(rng.uniform(0.2, 0.85, n_obstacles)):
-        x, y = path[int(frac * (len(path) - 1))] + rng.normal(0.0, 0.25, 2)
-        speed = rng.uniform(0.1, 0.2) if rng.random() < 0.5 else 0.0
-        ang = rng.uniform(-np.pi, np.pi)
-        obstacles.append(ObstacleSpec(float(x), float(y), 0.3, speed * np.cos(ang),
-                                      speed * np.sin(ang), np.inf, 3.0))  # fmt: skip
-    return grid, start, goal, obstacles
-
-
-def random_study(n: int = 200, seed: int = 0, max_steps: int = 1200, progress=True):
-    """The >= 200-scenario statistics (see the module docstring); maps are 30x30 at
-    ``DENSITY`` obstacle fraction, start and goal >= 15 m apart, 4 discs of 0.3 m
-    that pop up 3 m ahead of the robot.
+def random_study(n: int = 200, seed: int = 0, max_steps: int = 1200, progress=True,
+                 density=None, placement: str = "passable"):  # fmt: skip
+    """The >= 200-scenario statistics (see the module docstring and
+    :mod:`jaxnav.randomstudy`): 30x30 maps at ``density`` (default ``DENSITY``)
+    obstacle fraction, start and goal >= 15 m apart, 4 discs of 0.3 m that pop up
+    3 m ahead of the robot, placed by ``placement``.
 
     Returns:
-        ``(rows, summary, info)``: one dict per mission, one per method, and the
+        ``(rows, summary, info)``: one dict per mission (with ``blocked``: the discs
+        cut every route, and for collisions what was hit), one per method, and the
         settings used.
     """
     import jax
     from tqdm import tqdm
 
-    from jaxnav import batch, dwa, mission, presets
+    from jaxnav import batch, dwa, mission, presets, randomstudy
     from jaxnav.types import Weights
 
     cfg = mission.MissionConfig(max_steps=max_steps, max_key_nodes=64)
@@ -138,13 +111,19 @@ def random_study(n: int = 200, seed: int = 0, max_steps: int = 1200, progress=Tr
     specs, cmaps, weights, meta = [], [], [], []
     a, b, c, phi = STUDY_WEIGHTS
     bar = tqdm(total=n, desc="random scenarios", disable=not progress, file=sys.stderr)
+    density = DENSITY if density is None else density
+    need = float(robot.radius + robot.safety)
     i = 0
+    scen = {}
     while len(meta) < 3 * n:
-        sc = _study_scenario(seed + i)
+        sc = randomstudy.study_scenario(seed + i, density=density, placement=placement)
         i += 1
         if sc is None:
             continue
         grid, start, goal, obs = sc
+        discs = [(o.x, o.y, o.radius) for o in obs]
+        cut = randomstudy.blocked(grid, start[:2], goal, discs, need)
+        scen[seed + i - 1] = (grid, obs)
         cm = dwa.make_clearance_map(grid)
         for m, (planner, use_phi) in enumerate(_METHOD_SETUP):
             targets, plan = mission.global_plan(grid, start[:2], goal, planner, 0.2)
@@ -153,14 +132,15 @@ def random_study(n: int = 200, seed: int = 0, max_steps: int = 1200, progress=Tr
             cmaps.append(cm)
             weights.append(Weights(*np.float32([a, b, c, phi * use_phi])))
             meta.append({"seed": seed + i - 1, "method": METHODS[m],
-                         "plan_length": plan.length, "plan_turns": plan.turns})
+                         "plan_length": plan.length, "plan_turns": plan.turns,
+                         "blocked": cut})
         bar.update(1)
     bar.close()
     def stack(xs):
         return jax.tree.map(lambda *v: np.stack(v), *xs)
 
     t0 = time.perf_counter()
-    met, _, steps_run = batch.simulate_flat(
+    met, traj, steps_run = batch.simulate_flat(
         stack(specs), batch.stack_clearance_maps(cmaps), stack(weights), cfg,
         per_robot_map=True, chunk=150,
     )  # fmt: skip
@@ -171,7 +151,14 @@ def random_study(n: int = 200, seed: int = 0, max_steps: int = 1200, progress=Tr
                      **{f: float(getattr(met, f)[k]) for f in (
                          "time_s", "path_length", "mean_abs_dw", "max_abs_dw",
                          "mean_abs_curvature", "min_clearance")},
-                     "turns": int(met.turns[k])})  # fmt: skip
+                     "turns": int(met.turns[k]), "hit": "", "robot_at_rest": "",
+                     "disc_age_s": float("nan")})  # fmt: skip
+        if rows[-1]["reason"] == "collision":
+            grid, obs = scen[info["seed"]]
+            st = int(met.steps[k])
+            rows[-1].update(randomstudy.collision_kind(
+                grid, obs, met.obs_t_on[k], traj[k, st], st * cfg.dwa.dt,
+                float(robot.radius)))  # fmt: skip
     ok_all = {
         s for s in {r["seed"] for r in rows}
         if all(r["reason"] == "success" for r in rows if r["seed"] == s)
@@ -190,6 +177,13 @@ def random_study(n: int = 200, seed: int = 0, max_steps: int = 1200, progress=Tr
             "collision_rate": sum(r["reason"] == "collision" for r in rs) / len(rs),
             "stuck_rate": sum(r["reason"] == "stuck" for r in rs) / len(rs),
             "timeout_rate": sum(r["reason"] == "timeout" for r in rs) / len(rs),
+            "blocked_rate": sum(r["blocked"] for r in rs) / len(rs),
+            "stuck_blocked_rate": sum(r["reason"] == "stuck" and r["blocked"]
+                                      for r in rs) / len(rs),
+            "success_rate_unblocked": len([r for r in succ if not r["blocked"]])
+            / max(1, sum(not r["blocked"] for r in rs)),
+            "collisions_at_rest": sum(r["reason"] == "collision"
+                                      and r["robot_at_rest"] is True for r in rs),
             "n_common_success": len(common),
             "time_s_common": mean(common, "time_s"),
             "path_length_common": mean(common, "path_length"),
@@ -200,6 +194,7 @@ def random_study(n: int = 200, seed: int = 0, max_steps: int = 1200, progress=Tr
         })  # fmt: skip
     info = {"n_scenarios": n, "first_seed": seed, "seeds_tried": i,
             "max_steps": max_steps, "dt": cfg.dwa.dt, "weights": STUDY_WEIGHTS,
+            "density": density, "placement": placement,
             "missions": len(rows), "scan_steps_run": steps_run,
             "batch_wall_s": wall}  # fmt: skip
     return rows, summary, info
@@ -319,11 +314,17 @@ def _report(tables, figs, study, versions, settings) -> str:
         "|dw| and curvature `_common` are means over the scenarios that all three "
         "methods solved; `_success` over each method's own successes.",
         _md_table(summary),
+        "`blocked_rate`: scenarios whose discs, at their spawn points, cut every route "
+        "(configuration space of robot centres with gap >= safety, 0.1 m raster); "
+        "`stuck_blocked_rate`: stuck missions among them (unavoidable: there is no "
+        "replanning). `collisions_at_rest`: collisions where a moving disc hit the "
+        "robot while it stood (|v| < 0.05 m/s), see jaxnav/randomstudy.py.",
         "Note: with the paper's weights (0.4, 0.1, 0.5) this DWA slows down and stalls "
-        "in front of obstacles on its line (the clearance term rewards slower, shorter "
-        "rollouts more than the velocity term rewards speed), so the study and the "
-        "built-in scenarios use the weights above, chosen from a small sweep of a "
-        "head-on obstacle case. Results are reported as they come out.",
+        "in front of discs on its line: its Dist term is the minimum clearance over a "
+        "fixed-time rollout, so a slower (shorter) rollout always scores a larger "
+        "Dist, and gamma 0.5 outweighs beta 0.1 (see jaxnav/costs.py). Figs. 7, 9, 10 "
+        "and the study use the weights above; Fig. 8 uses the paper's weights. "
+        "Results are reported as they come out.",
     ]) + "\n"  # fmt: skip
 
 

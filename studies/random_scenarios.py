@@ -4,7 +4,7 @@ Traditional A* + traditional DWA vs improved A* + traditional DWA vs the fusion 
 Head_smooth, on the same seeded 30x30 scenarios (see jaxnav.reproduce.random_study).
 
 Usage: python studies/random_scenarios.py [--n 200] [--seed 0] [--max-steps 1200]
-       [--out DIR]
+       [--density 0.1] [--placement passable|legacy] [--out DIR]
 """
 
 from __future__ import annotations
@@ -21,9 +21,12 @@ def main():
     ap.add_argument("--n", type=int, default=200, help="scenarios (>= 200)")
     ap.add_argument("--seed", type=int, default=0, help="first seed")
     ap.add_argument("--max-steps", type=int, default=1200, help="steps of 0.1 s")
+    ap.add_argument("--density", type=float, default=None, help="map obstacle fraction")
+    ap.add_argument("--placement", default="passable", choices=("passable", "legacy"))
     ap.add_argument("--out", default="random_scenarios_out", help="output folder")
     args = ap.parse_args()
-    rows, summary, info = random_study(args.n, args.seed, args.max_steps)
+    rows, summary, info = random_study(args.n, args.seed, args.max_steps,
+                                       density=args.density, placement=args.placement)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     _write_text(out / "missions.csv", _csv(rows))

@@ -5,6 +5,9 @@ from __future__ import annotations
 import csv
 import json
 
+import numpy as np
+
+from jaxnav import randomstudy
 from jaxnav.reproduce import METHODS, reproduce
 
 
@@ -37,3 +40,47 @@ def test_reproduce_quick_writes_all_files(tmp_path):
     assert result["figures"]["fig10"]["success"]
     assert result["figures"]["fig7"]["success"]
     assert all(any(v) for v in result["figures"]["fig7"]["discs_on_path"].values())
+    # Fig. 8: the traditional DWA is trapped by the cup, the fusion goes around it
+    assert result["figures"]["fig8_improved"]["success"]
+    assert not result["figures"]["fig8_traditional"]["success"]
+
+
+def _corridor_grid(width_rows: int):
+    from jaxnav.grid import GridMap
+
+    occ = np.ones((2 + width_rows, 12), dtype=bool)
+    occ[1:-1, :] = False
+    return GridMap(occ, 1.0, (0.0, 0.0))
+
+
+def test_blocked_detects_a_disc_filling_a_one_cell_corridor():
+    grid = _corridor_grid(1)  # centreline clearance 0.5 m
+    start, goal = (0.5, 1.5), (11.5, 1.5)
+    assert not randomstudy.blocked(grid, start, goal, [], need=0.4)
+    assert randomstudy.blocked(grid, start, goal, [(6.0, 1.5, 0.3)], need=0.4)
+    # a 3-cell corridor leaves 1.2 m beside a centred disc: passable
+    wide = _corridor_grid(3)
+    assert not randomstudy.blocked(wide, (0.5, 2.5), (11.5, 2.5), [(6.0, 1.6, 0.3)],
+                                   need=0.4)  # fmt: skip
+
+
+def test_passable_placement_leaves_room_around_every_disc():
+    from jaxnav.grid import clearance_field
+
+    found = 0
+    for seed in range(6):
+        sc = randomstudy.study_scenario(seed, density=0.2, placement="passable")
+        if sc is None:
+            continue
+        grid, start, goal, obs = sc
+        found += 1
+        field = clearance_field(grid)
+        assert len(obs) == 4
+        for o in obs:
+            # nearest cell centre's clearance minus the half-diagonal bounds it
+            r, c = int(o.y), int(o.x)
+            assert field[r, c] >= 0.3 + 0.8 - 0.75
+            assert np.hypot(o.x - start[0], o.y - start[1]) >= randomstudy.TRIGGER
+        discs = [(o.x, o.y, o.radius) for o in obs]
+        assert not randomstudy.blocked(grid, start[:2], goal, discs, 0.4)
+    assert found >= 2
