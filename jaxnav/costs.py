@@ -9,28 +9,26 @@ better, all finite):
   ``180 deg - theta`` form of Fox et al.; ``a = 0`` when the final position is the
   target).
 * ``Vel``: the sampled linear velocity ``v`` [m/s].
-* ``Dist``: the rollout's clearance gap (see :func:`jaxnav.dwa.clearance_along`)
-  capped at ``robot.clearance_cap`` [m], so that far-away obstacles stop mattering.
+* ``Dist``: Fox et al.'s ``dist(v, w)``, the arc length along the sample's
+  curvature ``w / v`` to the last point before the first one closer than the safety
+  distance to an obstacle, over the common look-ahead ``L = v_max T``
+  (``DWAInfo.arc_dist``, see :mod:`jaxnav.dwa`), capped at ``robot.clearance_cap``
+  [m] so that far-away obstacles stop mattering. Arcs that miss an obstacle score
+  high, arcs into it low, whatever the speed.
 * ``Head_smooth``: ``1 / (1 + d)`` in ``(0, 1]`` with ``d`` [m] the minimum distance
-  from the rollout's points to the target (the current key node): smooth, positive,
-  closer is better.
+  from the arc points reached within the horizon and the pose at ``T`` to the
+  target (the current key node): smooth, positive, closer is better.
 
 Normalisation runs over the admissible samples only; inadmissible samples get
 normalised terms 0. ``"sum"`` (Fox et al., default) divides each term by its sum, which
 presumes non-negative terms (true for ``v_min >= 0``); ``"minmax"`` maps each term's
 admissible range to ``[0, 1]``. A zero sum or range gives 0 for that term, never NaN.
 
-Known limitation (measured on the built-in scenarios): ``gap`` is the minimum
-clearance over a fixed-*time* rollout, so for a robot approaching an obstacle a
-slower sample (a shorter rollout) always has the larger Dist, while turning within
-one window (+-5 deg/s) barely changes it. With the paper's weights (gamma 0.5 >
-beta 0.1) the DWA therefore decelerates in front of a disc on its line and creeps
-up to ``gap = safety``, where only rotations in place stay admissible and Head keeps
-it facing the disc. Fox et al.'s ``dist(v, w)``, the arc length to the first
-obstacle on the curvature ``w / v`` over a fixed look-ahead length, has no such
-speed bias; it needs a per-rollout quantity from :mod:`jaxnav.dwa`, so it is not
-computed here. Capping Dist lower, scoring ``gap - safety``, or ``"minmax"`` do not
-remove the stall.
+History: Dist used to be the minimum clearance gap over the fixed-*time* rollout.
+For a robot approaching an obstacle a slower sample (a shorter rollout) then always
+had the larger Dist, while turning within one window barely changed it, so with the
+paper's weights (gamma 0.5 > beta 0.1) the DWA crept up to ``gap = safety`` and
+stalled facing the obstacle. Fox's arc distance has no such speed bias.
 """
 
 from __future__ import annotations
@@ -76,17 +74,17 @@ def velocity_term(vels):
     return vels[:, 0]
 
 
-def clearance_term(gap, robot: RobotParams):
-    """Dist for each sample: ``min(gap, clearance_cap)``. ``gap`` f32[N] [m]."""
-    return jnp.minimum(gap, robot.clearance_cap)
+def clearance_term(arc_dist, robot: RobotParams):
+    """Dist for each sample: ``min(arc_dist, clearance_cap)``. f32[N] [m]."""
+    return jnp.minimum(arc_dist, robot.clearance_cap)
 
 
 def smooth_term(d_min):
     """Head_smooth for each sample: ``1 / (1 + d_min)``.
 
     Args:
-        d_min: f32[N] minimum distance [m] from the rollout's points (at
-            ``t = dt .. T dt``) to the target (the current key node).
+        d_min: f32[N] minimum distance [m] from the sample's horizon points (see
+            :mod:`jaxnav.dwa`) to the target (the current key node).
 
     Returns:
         f32[N] in ``(0, 1]``.
@@ -95,7 +93,7 @@ def smooth_term(d_min):
 
 
 def raw_terms(
-    x_end, y_end, cos_end, sin_end, vels, gap, d_min, target, robot: RobotParams
+    x_end, y_end, cos_end, sin_end, vels, arc_dist, d_min, target, robot: RobotParams
 ):
     """The four raw terms, f32[N, 4] in the order of :data:`TERM_NAMES`.
 
@@ -103,8 +101,9 @@ def raw_terms(
         x_end, y_end: f32[N] final rollout position [m].
         cos_end, sin_end: f32[N] cos and sin of the final heading.
         vels: f32[N, 2] sampled ``[v, w]``.
-        gap: f32[N] clearance gap along each rollout [m].
-        d_min: f32[N] minimum distance from each rollout to the target [m].
+        arc_dist: f32[N] Fox's dist along each sample's curvature [m].
+        d_min: f32[N] minimum distance from each sample's horizon points to the
+            target [m].
         target: f32[2] local target / key node [m].
         robot: limits (uses ``clearance_cap``).
     """
@@ -112,7 +111,7 @@ def raw_terms(
         [
             heading_term(x_end, y_end, cos_end, sin_end, target),
             velocity_term(vels),
-            clearance_term(gap, robot),
+            clearance_term(arc_dist, robot),
             smooth_term(d_min),
         ],
         axis=1,

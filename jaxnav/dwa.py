@@ -6,23 +6,46 @@ One control step (:func:`select_control`):
    (eq. 4) clipped to the velocity space (eq. 3). Fixed shape ``N = n_v n_w``; samples
    outside the limits (only when the window is empty) are masked, never dropped.
    Sample ``i`` has ``v`` index ``i // n_w`` and ``w`` index ``i % n_w``.
-2. :func:`rollout`: each ``(v, w)`` held for ``T = cfg.horizon`` steps of ``cfg.dt``
-   along exact arcs in closed form, with about ``2 sqrt(T)`` sin/cos pairs per
-   sample (angle-addition products) instead of trig at every step and no serial
-   recurrence (which XLA:CPU fuses badly).
-3. :func:`clearance_along`: the gap between the robot's disc and the nearest
-   obstacle over the rollout's poses at ``t = dt, ..., T dt``: static obstacles by a
-   bilinear lookup in the :class:`~jaxnav.types.ClearanceMap`, dynamic discs
-   predicted at constant velocity at each rollout time.
+2. Arc points (Fox et al.'s ``dist(v, w)``): each sample is evaluated at
+   ``M = cfg.horizon`` points along its curvature ``kappa = w / v`` at arc lengths
+   ``s_k = k ds``, ``k = 1..M``, ``ds = L / M``, with the common look-ahead
+   ``L = robot.v_max * T`` (``T = cfg.horizon * cfg.dt``, the predict time: the
+   farthest any sample goes in the horizon):
+   ``p_k = p0 + s_k sinc(kappa s_k / 2) e^{i (theta0 + kappa s_k / 2)}``. For
+   ``v <= 1e-6`` (rotation in place) every point is the start position. The robot
+   reaches ``p_k`` at ``t_k = s_k / v``; dynamic discs are predicted at constant
+   velocity at ``min(t_k, T)`` (frozen at their horizon position beyond it). Closed
+   form with 4 sin/cos per sample (``e^{i k b}`` by angle addition from complex
+   powers, see :func:`_arc_offsets`), no trig per point and no serial recurrence
+   over the points (which XLA:CPU fuses badly); the point tables are recomputed in
+   the fused point loop rather than materialised (memory traffic costs more).
+3. Per point, ``gap_k = min(static(p_k), min_j |p_k - o_j(t_k)| - r_j) - radius``
+   (static: bilinear lookup in the :class:`~jaxnav.types.ClearanceMap`; ``j`` over
+   the active dynamic discs). From one reduction over the points:
+
+   * ``clearance`` (the horizon gap): the minimum of ``gap_k`` over the points the
+     robot reaches within the horizon (``s_k <= v T``, up to 1e-4 ds) and of the gap
+     at the closed-form pose at ``t = T`` (discs at ``T``);
+   * ``arc_dist`` (Fox's dist): ``s_{k*-1}`` with ``k*`` the first ``k`` whose
+     ``gap_k < robot.safety`` (``s_0 = 0``), or ``L`` if there is none. A rotation in
+     place scores ``L`` when the start position is clear (discs at ``T``), else 0.
 4. Admissibility (eq. 5): a sample is admissible iff it is inside the window and the
-   limits, its gap is ``>= robot.safety`` (it never comes within ``radius + safety``
-   of an obstacle), and ``|v| <= sqrt(2 dist brake_v)``, ``|w| <= sqrt(2 dist
-   brake_w)`` with ``dist = max(gap, 0)``.
+   limits, its horizon gap is ``>= robot.safety`` (it never comes within
+   ``radius + safety`` of an obstacle before ``T``), and ``v^2 <= 2 d brake_v``,
+   ``w^2 <= 2 d brake_w`` with ``d = arc_dist``.
 5. :mod:`jaxnav.costs`: the four terms, normalised over the admissible samples, and
-   ``E``. The admissible sample with the largest ``E`` wins (the first index on
+   ``E``. Head uses the pose at ``t = T``, Dist ``min(arc_dist, clearance_cap)``,
+   Head_smooth the minimum distance to the target over the horizon points and the
+   end pose. The admissible sample with the largest ``E`` wins (the first index on
    ties); with none admissible the command is :func:`jaxnav.dynamics.braking_command`.
 
-Outputs are always finite. :mod:`jaxnav.batch` is the only place that applies vmap.
+Why arc points: a min gap over a fixed-*time* rollout rewards slowing down (shorter
+rollouts stay farther from an obstacle ahead) and barely changes with a turn inside
+one window, so with the paper's weights the robot crept up to obstacles and stalled.
+Along the curvature, arcs that miss an obstacle score ``L`` and arcs into it score
+the free distance, independent of the speed. :func:`rollout` stays the time rollout
+(``DWAInfo.best_traj``). Outputs are always finite. :mod:`jaxnav.batch` is the only
+place that applies vmap.
 """
 
 from __future__ import annotations
@@ -35,15 +58,8 @@ from jax import lax
 
 from jaxnav import costs
 from jaxnav.dynamics import braking_command, dynamic_window, sinc
-from jaxnav.grid import GridMap, clearance_field
-from jaxnav.types import (
-    ClearanceMap,
-    DWAConfig,
-    Obstacles,
-    RobotParams,
-    State,
-    Weights,
-)
+from jaxnav.lookup import bilinear, lookup_clearance, make_clearance_map, materialize
+from jaxnav.types import DWAConfig, Obstacles, RobotParams, State, Weights
 
 __all__ = [
     "DWAInfo",
@@ -57,11 +73,10 @@ __all__ = [
 
 Array = Any
 _NEG = -1e30  # score of inadmissible samples (finite)
-_FAR = 1e6  # [m] distance to an inactive obstacle
-# float32 n in [0, 2**23) -> uint32 n exactly: bits(n + 2**23) - bits(2**23)
-_MAGIC = np.float32(2.0**23)
-_MAGIC_BITS = np.uint32(0x4B000000)
-_MAGIC_LIMIT = 2**23
+_FAR = 1e6  # [m] distance to an inactive obstacle / a masked point
+_V_EPS = 1e-6  # [m/s] at or below: rotation in place
+_H_TOL = 1e-4  # [ds] tolerance of the horizon mask s_k <= v T
+_TINY = 1e-20  # [rad] |b| below: straight (no 0 / 0)
 
 
 class DWAInfo(NamedTuple):
@@ -73,92 +88,11 @@ class DWAInfo(NamedTuple):
     terms: Array  # f32[N, 4] normalised over the admissible samples (0 elsewhere)
     score: Array  # f32[N] E for admissible samples, -1e30 elsewhere
     admissible: Array  # bool[N]
-    clearance: Array  # f32[N] gap along each rollout [m]
+    clearance: Array  # f32[N] horizon gap of each sample [m]
     best: Array  # int32 index of the chosen sample (0 when none is admissible)
     any_admissible: Array  # bool
-    best_traj: Array  # f32[T, 3] rollout of the chosen sample
-
-
-def make_clearance_map(grid: GridMap) -> ClearanceMap:
-    """Convert a grid into the static-obstacle field used by the DWA.
-
-    The :func:`jaxnav.grid.clearance_field` is padded by one ring of cells whose value
-    is one cell below the neighbouring edge cell (at most ``-res / 2``), so bilinear
-    lookups cross zero at the map border and everything outside the map reads as
-    blocked; the origin moves out by one cell accordingly.
-
-    Args:
-        grid: the occupancy grid.
-
-    Returns:
-        A :class:`ClearanceMap` of float32 jax arrays, field ``[rows + 2, cols + 2]``.
-    """
-    field = clearance_field(grid)
-    res = grid.resolution
-    padded = np.pad(field, 1, mode="edge")
-    ring = np.ones(padded.shape, dtype=bool)
-    ring[1:-1, 1:-1] = False
-    padded[ring] = np.minimum(padded[ring] - res, -0.5 * res)
-    origin = np.asarray(grid.origin, dtype=np.float64) - res
-    return ClearanceMap(
-        field=jnp.asarray(padded, dtype=jnp.float32),
-        origin=jnp.asarray(origin, dtype=jnp.float32),
-        resolution=jnp.asarray(res, dtype=jnp.float32),
-    )
-
-
-def lookup_clearance(cmap: ClearanceMap, xy):
-    """Bilinear clearance [m] at world points ``xy`` f32[..., 2] -> f32[...].
-
-    Interpolates between cell centres; points beyond the outermost centres take the
-    edge value (negative for a map from :func:`make_clearance_map`). The field must
-    have at least 2 rows and 2 columns.
-    """
-    return _bilinear(cmap, xy[..., 0], xy[..., 1])
-
-
-def _clamp(a, lo, hi):
-    """``a`` clamped to ``[lo, hi]`` by selects (finite ``a``): XLA:CPU's min/max
-    propagate NaN, which costs several instructions per scalar at every point."""
-    a = jnp.where(a > lo, a, lo)
-    return jnp.where(a < hi, a, hi)
-
-
-def _bilinear(cmap: ClearanceMap, x, y, uv=None):
-    """:func:`lookup_clearance` at points ``x``, ``y`` (same shape) [m], or at the
-    cell coordinates ``uv = (u, s)`` (column, row; centres at integers) if given.
-
-    Written for XLA:CPU, which scalarises the gather and everything that feeds its
-    index: cell coordinates are floored and clamped in float and the flat index is
-    formed in float and converted once (by the exact ``+ 2**23`` bit trick where the
-    table is small enough); one 4-float row of a corner table is read per point.
-    """
-    field = cmap.field
-    rows, cols = field.shape
-    inv = 1.0 / cmap.resolution
-    if uv is None:
-        uv = ((x - cmap.origin[0]) * inv - 0.5, (y - cmap.origin[1]) * inv - 0.5)
-    u = _clamp(uv[0], 0.0, cols - 1.0)  # column coordinate
-    s = _clamp(uv[1], 0.0, rows - 1.0)  # row coordinate
-    c0 = jnp.floor(u)
-    c0 = jnp.where(c0 < cols - 2.0, c0, cols - 2.0)
-    r0 = jnp.floor(s)
-    r0 = jnp.where(r0 < rows - 2.0, r0, rows - 2.0)
-    fu = u - c0
-    fs = s - r0
-    # one gather of the four corners per point: [cells, 4] table built once per call
-    corners = jnp.stack(
-        [field[:-1, :-1], field[:-1, 1:], field[1:, :-1], field[1:, 1:]], axis=-1
-    ).reshape(-1, 4)
-    flat = r0 * (cols - 1) + c0  # exact integer in float32
-    if corners.shape[0] < _MAGIC_LIMIT:
-        idx = lax.bitcast_convert_type(flat + _MAGIC, jnp.uint32) - _MAGIC_BITS
-    else:
-        idx = flat.astype(jnp.int32)
-    q = corners.at[idx].get(mode="promise_in_bounds")
-    top = q[..., 0] + fu * (q[..., 1] - q[..., 0])
-    bottom = q[..., 2] + fu * (q[..., 3] - q[..., 2])
-    return top + fs * (bottom - top)
+    best_traj: Array  # f32[T, 3] time rollout of the chosen sample
+    arc_dist: Array  # f32[N] Fox's dist along the curvature, in [0, L] [m]
 
 
 def sample_controls(state: State, robot: RobotParams, cfg: DWAConfig):
@@ -209,101 +143,70 @@ def _per_w(fn, vels, cfg: DWAConfig, grid: bool):
     return jnp.tile(out, (cfg.n_v,) + (1,) * (out.ndim - 1))
 
 
-def _unit_arcs(state: State, vels, cfg: DWAConfig, grid: bool = False):
-    """Unit-speed rollout arcs, without trig per step.
+def _powers(c1, s1, n: int):
+    """``(cos(j a), sin(j a))`` for ``j = 0..n-1`` as f32[N, n] each, from ``c1, s1 =
+    cos(a), sin(a)`` f32[N] by repeated complex multiplication (relative error about
+    ``j`` float32 ulps, also for small angles)."""
+    cs, ss = [jnp.ones_like(c1)], [jnp.zeros_like(s1)]
+    for _ in range(n - 1):
+        cs.append(cs[-1] * c1 - ss[-1] * s1)
+        ss.append(ss[-1] * c1 + cs[-2] * s1)
+    return jnp.stack(cs, axis=1), jnp.stack(ss, axis=1)
 
-    The pose at ``t_k = k dt`` of the arc with constant ``(v, w)`` is
-    ``p0 + v t_k sinc(phi_k) e^{i (theta0 + phi_k)}`` with ``phi_k = w t_k / 2``
-    (complex notation for the plane). ``e^{i phi_k}`` for ``k = q n_r + r`` is the
-    product ``e^{i r b} e^{i q n_r b}`` with ``b = w dt / 2``, so each ``w`` needs
-    only ``n_q + n_r`` (about ``2 sqrt(T)``) sin/cos pairs instead of ``T``. The
-    part after ``v`` depends on ``w`` only and is computed once per distinct ``w``
-    (``grid``) and materialised; each rollout point then costs one multiply-add
-    per coordinate in the fused clearance loop.
+
+def _arc_offsets(state: State, vels, ds, n_points: int):
+    """Arc points relative to the start, f32[N, 2, M] [m] (``[:, 0]`` x, ``[:, 1]`` y).
+
+    Point ``k = 1..M`` lies at arc length ``s_k = k ds`` on the curvature
+    ``w / v``: ``s_k sinc(phi_k) e^{i (theta0 + phi_k)} = (ds / b) sin(phi_k)
+    e^{i (theta0 + phi_k)}`` with ``phi_k = k b`` and ``b = w ds / (2 v)``.
+    ``e^{i phi_k}`` for ``k = q n_r + r`` is the product ``e^{i r b} e^{i q n_r b}``,
+    so each sample needs only ``n_q + n_r`` (about ``2 sqrt(M)``) sin/cos pairs, and
+    each point 9 multiply-adds (fused into the point loop). ``sin(phi_k) / b`` needs
+    no Taylor branch: the angle-addition products keep ``sin`` of small angles to
+    float32 relative precision, and ``|b| < 1e-20`` is replaced by ``1e-20`` (a
+    straight line). Zero for ``v <= 1e-6``.
 
     Args:
-        state: start state.
+        state: start state (uses ``pose[2]``).
         vels: f32[N, 2] commands.
-        cfg: static config.
-        grid: static; ``vels`` is the sample grid of :func:`sample_controls` (trig
-            is then computed once per distinct ``w``, see :func:`_per_w`).
-
-    Returns:
-        f32[N, 2, T] [s]: position minus start position, divided by ``v``, at
-        ``t = dt .. T dt`` (``[:, 0]`` x, ``[:, 1]`` y).
+        ds: f32[] arc-length step [m].
+        n_points: static ``M``.
     """
-    n_steps = cfg.horizon
-    n_q, n_r = _split(n_steps + 1)
+    n_q, n_r = _split(n_points + 1)
     th0 = state.pose[2]
-    c0, s0 = jnp.cos(th0), jnp.sin(th0)
-    k = jnp.arange(1, n_steps + 1, dtype=jnp.float32)
-
-    def unit_arc(w):
-        """Positions relative to the start per unit speed, f32[n, 2, T] [s]."""
-        b = 0.5 * cfg.dt * w  # [rad] half heading change per step
-        r_ang = b[:, None] * jnp.arange(n_r, dtype=jnp.float32)[None, :]
-        q_ang = b[:, None] * (n_r * jnp.arange(n_q, dtype=jnp.float32))[None, :]
-        parts = [jnp.cos(r_ang), jnp.sin(r_ang), jnp.cos(q_ang), jnp.sin(q_ang)]
-        # XLA counts sin/cos as cheap and would recompute them at every rollout
-        # point that uses them (4 calls per point): materialise the table
-        trig = _materialize(jnp.concatenate(parts, axis=1))
-        rc, rs = trig[:, :n_r], trig[:, n_r : 2 * n_r]  # [n, n_r]
-        qc, qs = trig[:, 2 * n_r : 2 * n_r + n_q], trig[:, 2 * n_r + n_q :]
-        # e^{i phi_k} for k = q n_r + r, flattened over (q, r), then k = 1..T kept
-        pc = qc[:, :, None] * rc[:, None, :] - qs[:, :, None] * rs[:, None, :]
-        ps = qs[:, :, None] * rc[:, None, :] + qc[:, :, None] * rs[:, None, :]
-        pc = pc.reshape(-1, n_q * n_r)[:, 1 : n_steps + 1]
-        ps = ps.reshape(-1, n_q * n_r)[:, 1 : n_steps + 1]
-        phi = b[:, None] * k[None, :]
-        small = jnp.abs(phi) < 1e-3
-        # chord / v = t_k sinc(phi_k) = (dt / b) sin(phi_k): one division per w;
-        # for |b| <= 1e-6 every |phi_k| < 1e-3 (T < 1000), the Taylor branch
-        scale = cfg.dt / jnp.where(jnp.abs(b) > 1e-6, b, 1.0)
-        taylor = (cfg.dt * k)[None, :] * (1.0 - phi * phi / 6.0)
-        length = jnp.where(small, taylor, scale[:, None] * ps)  # [s]
-        hc = c0 * pc - s0 * ps  # cos(theta0 + phi_k)
-        hs = s0 * pc + c0 * ps
-        return _materialize(jnp.stack([length * hc, length * hs], axis=1))
-
-    # positions are linear in v: one unit arc per distinct w serves all the v's
-    return _per_w(unit_arc, vels, cfg, grid)
-
-
-def _arcs(state: State, vels, cfg: DWAConfig, grid: bool = False):
-    """Rollout positions ``(x, y)``, f32[N, T] [m] at ``t = dt .. T dt``.
-
-    ``p0 + v * unit`` with the unit arcs of :func:`_unit_arcs` (same arguments).
-    """
-    unit = _unit_arcs(state, vels, cfg, grid)
-    v = vels[:, 0][:, None]
-    return state.pose[0] + v * unit[:, 0], state.pose[1] + v * unit[:, 1]
-
-
-def _cell_coords(state: State, vels, unit, cmap: ClearanceMap):
-    """The rollout points of :func:`_arcs` in the field's cell coordinates
-    (column, row; cell centres at integers), f32[N, T] each.
-
-    Computed from the start pose and the unit arcs directly (one multiply-add per
-    coordinate), not from ``x, y``: the clearance lookup's index arithmetic runs as
-    scalar code on XLA:CPU, so every operation saved there counts.
-    """
-    inv = 1.0 / cmap.resolution
-    u0 = (state.pose[0] - cmap.origin[0]) * inv - 0.5
-    s0 = (state.pose[1] - cmap.origin[1]) * inv - 0.5
-    vc = (vels[:, 0] * inv)[:, None]
-    return u0 + vc * unit[:, 0], s0 + vc * unit[:, 1]
-
-
-def _materialize(a):
-    """``a`` itself, computed once rather than fused into (and recomputed by) every
-    consumer: XLA never fuses a reduce into its consumers (and strips
-    ``optimization_barrier`` on CPU). ``max(a, -inf) = a`` exactly."""
-    return lax.reduce(
-        jnp.stack([a, jnp.full_like(a, -jnp.inf)]),
-        jnp.float32(-jnp.inf),
-        lax.max,
-        (0,),
+    v, w = vels[:, 0], vels[:, 1]
+    moving = v > _V_EPS
+    b = 0.5 * ds * w / jnp.where(moving, v, 1.0)  # [rad] half heading change / step
+    b = jnp.where(jnp.abs(b) < _TINY, _TINY, b)
+    scale = jnp.where(moving, ds / b, 0.0)  # [m / rad]
+    # sin/cos of b and n_r b only (4 per sample, materialised: XLA counts trig as
+    # cheap and would recompute it in every consumer); e^{i r b} and e^{i q n_r b}
+    # by complex powers, the heading part by rotating with theta0
+    base = materialize(
+        jnp.stack([jnp.cos(b), jnp.sin(b), jnp.cos(n_r * b), jnp.sin(n_r * b)], 1)
     )
+    rc, rs = _powers(base[:, 0], base[:, 1], n_r)
+    qc, qs = _powers(base[:, 2], base[:, 3], n_q)
+    c0, s0 = jnp.cos(th0), jnp.sin(th0)
+    hqc, hqs = c0 * qc - s0 * qs, s0 * qc + c0 * qs  # e^{i (theta0 + q n_r b)}
+    # not materialised either: XLA recomputes these few products in the point loop
+    # (cheaper than writing and reading back an [N, 2 n_r + 4 n_q] table)
+    tab = jnp.concatenate([rc, rs, qc, qs, hqc, hqs], axis=1)
+    rc, rs = tab[:, None, :n_r], tab[:, None, n_r : 2 * n_r]  # [N, 1, n_r]
+    qc, qs, hqc, hqs = (
+        tab[:, 2 * n_r + i * n_q : 2 * n_r + (i + 1) * n_q, None] for i in range(4)
+    )  # [N, n_q, 1]
+
+    def flat(a):  # [N, n_q, n_r] over k = q n_r + r -> [N, M] for k = 1..M
+        return a.reshape(-1, n_q * n_r)[:, 1 : n_points + 1]
+
+    length = scale[:, None] * flat(qs * rc + qc * rs)  # (ds / b) sin(k b)
+    hc = flat(hqc * rc - hqs * rs)  # cos(theta0 + k b)
+    hs = flat(hqs * rc + hqc * rs)
+    # not materialised: recomputing an entry (9 flops) in the fused point loop is
+    # cheaper than writing and reading back the [N, 2, M] table
+    return jnp.stack([length * hc, length * hs], axis=1)
 
 
 def _final_pose(state: State, vels, cfg: DWAConfig, grid: bool = False):
@@ -323,7 +226,7 @@ def _final_pose(state: State, vels, cfg: DWAConfig, grid: bool = False):
         mid = th0 + half
         end = th0 + w * t_end
         parts = [sinc(half), jnp.cos(mid), jnp.sin(mid), jnp.cos(end), jnp.sin(end)]
-        return _materialize(jnp.stack(parts, axis=1))
+        return materialize(jnp.stack(parts, axis=1))
 
     tab = _per_w(trig, vels, cfg, grid)
     length = vels[:, 0] * t_end * tab[:, 0]
@@ -333,10 +236,12 @@ def _final_pose(state: State, vels, cfg: DWAConfig, grid: bool = False):
 
 
 def rollout(state: State, vels, cfg: DWAConfig):
-    """Poses along each sample's arc at ``t = dt, 2 dt, ..., T dt``.
+    """Poses along each sample's time rollout at ``t = dt, 2 dt, ..., T dt``.
 
-    Exact arcs (straight lines for ``w = 0``) in closed form, with about
-    ``2 sqrt(T)`` sin/cos pairs per sample rather than ``T`` (see :func:`_arcs`).
+    Exact arcs (straight lines for ``w = 0``) in closed form,
+    ``p0 + v t sinc(w t / 2) e^{i (theta0 + w t / 2)}``. Not on the hot path
+    (:func:`select_control` evaluates arc points instead); used for
+    ``DWAInfo.best_traj``.
 
     Args:
         state: start state (uses ``pose``).
@@ -346,61 +251,35 @@ def rollout(state: State, vels, cfg: DWAConfig):
     Returns:
         f32[N, T, 3] poses ``[x, y, theta]``, theta unwrapped (``theta0 + k w dt``).
     """
-    x, y = _arcs(state, vels, cfg)
-    k = jnp.arange(1, cfg.horizon + 1, dtype=jnp.float32)
-    theta = state.pose[2] + (cfg.dt * vels[:, 1])[:, None] * k[None, :]
-    return jnp.stack([x, y, theta], axis=2)
+    t = cfg.dt * jnp.arange(1, cfg.horizon + 1, dtype=jnp.float32)
+    v, w = vels[:, 0][:, None], vels[:, 1][:, None]
+    half = 0.5 * w * t[None, :]
+    chord = v * t[None, :] * sinc(half)
+    mid = state.pose[2] + half
+    x = state.pose[0] + chord * jnp.cos(mid)
+    y = state.pose[1] + chord * jnp.sin(mid)
+    return jnp.stack([x, y, state.pose[2] + 2.0 * half], axis=2)
 
 
-def _rollout_minima(
-    x, y, target, cmap: ClearanceMap, obstacles: Obstacles, robot, cfg, uv=None
-):
-    """Clearance gap and squared target distance, minimised over the rollout.
-
-    One variadic reduction over ``T`` (each rollout point computed once): the
-    static clearance, each dynamic disc's squared centre distance (its ``sqrt`` and
-    radius applied after the minimum, which is exact as both are monotone) and the
-    squared distance to ``target``.
-
-    Args:
-        x, y: f32[N, T] positions [m] at ``t = dt .. T dt``.
-        target: f32[2] [m].
-        uv: optional ``(u, s)`` cell coordinates of the same points
-            (:func:`_cell_coords`), used by the static lookup instead of ``x, y``.
-
-    Returns:
-        ``(gap, d2_target)``: f32[N] gap [m] (see :func:`clearance_along`) and the
-        minimum squared distance [m^2] from the rollout's points to ``target``.
-    """
-    n_steps = x.shape[1]
-    n_obs = obstacles.xy.shape[0]
-    t = cfg.dt * jnp.arange(1, n_steps + 1, dtype=jnp.float32)  # [T]
-    parts = [_bilinear(cmap, x, y, uv)]
-    for j in range(n_obs):  # few slots: [N, T] work per slot
-        dx = x - (obstacles.xy[j, 0] + obstacles.vel[j, 0] * t)[None, :]
-        dy = y - (obstacles.xy[j, 1] + obstacles.vel[j, 1] * t)[None, :]
-        parts.append(dx * dx + dy * dy)
-    parts.append((x - target[0]) ** 2 + (y - target[1]) ** 2)
-    mins = lax.reduce(
-        tuple(parts),
-        tuple(jnp.float32(_FAR * _FAR) for _ in parts),
-        lambda a, b: tuple(jnp.minimum(p, q) for p, q in zip(a, b, strict=True)),
-        (1,),
-    )
-    g = mins[0]
-    for j in range(n_obs):
-        d_j = jnp.sqrt(mins[1 + j]) - obstacles.radius[j]
-        g = jnp.minimum(g, jnp.where(obstacles.active[j], d_j, _FAR))
-    return g - robot.radius, mins[-1]
+def _disc_gap(x, y, t, obstacles: Obstacles):
+    """``min_j |p - o_j(t)| - r_j`` over the active discs (``_FAR`` if none)."""
+    g = jnp.full(jnp.shape(x), _FAR, jnp.float32)
+    for j in range(obstacles.xy.shape[0]):
+        dx = x - (obstacles.xy[j, 0] + obstacles.vel[j, 0] * t)
+        dy = y - (obstacles.xy[j, 1] + obstacles.vel[j, 1] * t)
+        d = jnp.sqrt(dx * dx + dy * dy) - obstacles.radius[j]
+        g = jnp.minimum(g, jnp.where(obstacles.active[j], d, _FAR))
+    return g
 
 
-def clearance_along(traj, cmap: ClearanceMap, obstacles: Obstacles, robot, cfg):
+def clearance_along(traj, cmap, obstacles: Obstacles, robot, cfg):
     """The gap [m] between the robot's disc and the nearest obstacle along each rollout.
 
     ``min_t min(static(p_t), min_j |p_t - (o_j + u_j t)| - r_j) - robot.radius`` over
-    the rollout poses ``p_t`` at ``t = dt, ..., T dt``, with ``static`` the bilinear
-    clearance of :func:`lookup_clearance` and ``o_j, u_j, r_j`` the active dynamic
-    discs' position, velocity and radius.
+    the time-rollout poses ``p_t`` (:func:`rollout`) at ``t = dt, ..., T dt``, with
+    ``static`` the bilinear clearance of :func:`lookup_clearance` and ``o_j, u_j,
+    r_j`` the active dynamic discs' position, velocity and radius. (The selection
+    uses the arc points instead, see the module docstring.)
 
     Args:
         traj: f32[N, T, 3] rollout poses.
@@ -413,17 +292,72 @@ def clearance_along(traj, cmap: ClearanceMap, obstacles: Obstacles, robot, cfg):
         f32[N] gap [m] (negative when the robot's disc overlaps an obstacle).
     """
     x, y = traj[:, :, 0], traj[:, :, 1]
-    gap, _ = _rollout_minima(
-        x, y, jnp.zeros(2, jnp.float32), cmap, obstacles, robot, cfg
+    t = cfg.dt * jnp.arange(1, traj.shape[1] + 1, dtype=jnp.float32)[None, :]
+    g = jnp.minimum(bilinear(cmap, x, y), _disc_gap(x, y, t, obstacles))
+    return jnp.min(g, axis=1) - robot.radius
+
+
+def _arc_minima(state, vels, off, target, cmap, obstacles: Obstacles, robot, cfg):
+    """One variadic reduction over the ``M`` arc points of every sample.
+
+    Per point: the static clearance and each disc's squared centre distance, masked
+    to the horizon points (``sqrt`` and radius applied after the minimum, exact as
+    both are monotone), the squared distance to ``target`` (masked likewise) and the
+    index of the first point with ``gap_k < safety`` (decided on squared distances:
+    ``|p - o_j| < r_j + radius + safety``, no ``sqrt`` per point).
+
+    Returns:
+        ``(gap_h, d2_h, first)``: f32[N] horizon gap over the arc points [m]
+        (``_FAR``-based when none is in the horizon), minimum squared target distance
+        [m^2], and the first hit index in ``1..M+1`` (``M + 1``: none), as float.
+    """
+    n_points = off.shape[2]
+    t_end = cfg.dt * cfg.horizon
+    ds = robot.v_max * t_end / n_points
+    v = vels[:, 0]
+    moving = v > _V_EPS
+    k = jnp.arange(1, n_points + 1, dtype=jnp.float32)[None, :]
+    tau = jnp.where(moving, ds / jnp.where(moving, v, 1.0), 2.0 * t_end)  # [s / pt]
+    t = jnp.minimum(k * tau[:, None], t_end)  # [N, M]
+    k_max = n_points * v / robot.v_max + _H_TOL  # last horizon point, in units of ds
+    h = k <= k_max[:, None]
+    x, y = state.pose[0] + off[:, 0], state.pose[1] + off[:, 1]
+    inv = 1.0 / cmap.resolution
+    u0 = (state.pose[0] - cmap.origin[0]) * inv - 0.5
+    s0 = (state.pose[1] - cmap.origin[1]) * inv - 0.5
+    static = bilinear(cmap, x, y, (u0 + inv * off[:, 0], s0 + inv * off[:, 1]))
+    reach = robot.radius + robot.safety
+    hit = static < reach
+    far2 = jnp.float32(_FAR * _FAR)
+    parts = [jnp.where(h, static, _FAR)]
+    for j in range(obstacles.xy.shape[0]):  # few slots: [N, M] work per slot
+        dx = x - (obstacles.xy[j, 0] + obstacles.vel[j, 0] * t)
+        dy = y - (obstacles.xy[j, 1] + obstacles.vel[j, 1] * t)
+        d2 = dx * dx + dy * dy
+        r_hit = obstacles.radius[j] + reach
+        r2 = jnp.where(obstacles.active[j] & (r_hit > 0), r_hit * r_hit, -1.0)
+        hit = hit | (d2 < r2)
+        parts.append(jnp.where(h, d2, far2))
+    parts.append(jnp.where(h, (x - target[0]) ** 2 + (y - target[1]) ** 2, far2))
+    parts.append(jnp.where(hit, k, n_points + 1.0))
+    mins = lax.reduce(
+        tuple(parts),
+        tuple(jnp.float32(_FAR * _FAR) for _ in parts),
+        lambda a, b: tuple(jnp.minimum(p, q) for p, q in zip(a, b, strict=True)),
+        (1,),
     )
-    return gap
+    g = mins[0]
+    for j in range(obstacles.xy.shape[0]):
+        d_j = jnp.sqrt(mins[1 + j]) - obstacles.radius[j]
+        g = jnp.minimum(g, jnp.where(obstacles.active[j], d_j, _FAR))
+    return g - robot.radius, mins[-2], mins[-1]
 
 
 def select_control(
     state: State,
     target,
     obstacles: Obstacles,
-    cmap: ClearanceMap,
+    cmap,
     weights: Weights,
     robot: RobotParams,
     cfg: DWAConfig,
@@ -444,21 +378,30 @@ def select_control(
         ``(vel, info)``: f32[2] command ``[v, w]`` and a :class:`DWAInfo`.
     """
     vels, valid = sample_controls(state, robot, cfg)
-    unit = _unit_arcs(state, vels, cfg, grid=True)
-    v = vels[:, 0][:, None]
-    x, y = state.pose[0] + v * unit[:, 0], state.pose[1] + v * unit[:, 1]
-    uv = _cell_coords(state, vels, unit, cmap)  # the same points, for the lookup
+    n_points = cfg.horizon
+    t_end = cfg.dt * cfg.horizon
+    look_ahead = robot.v_max * t_end  # L [m]
+    ds = look_ahead / n_points
+    off = _arc_offsets(state, vels, ds, n_points)
+    gap_h, d2_h, first = _arc_minima(
+        state, vels, off, target, cmap, obstacles, robot, cfg
+    )
     x_end, y_end, cos_end, sin_end = _final_pose(state, vels, cfg, grid=True)
-    gap, d2_min = _rollout_minima(x, y, target, cmap, obstacles, robot, cfg, uv)
-    dist = jnp.maximum(gap, 0.0)
+    gap_end = jnp.minimum(
+        bilinear(cmap, x_end, y_end), _disc_gap(x_end, y_end, t_end, obstacles)
+    )
+    gap = jnp.minimum(gap_h, gap_end - robot.radius)
+    d2_end = (x_end - target[0]) ** 2 + (y_end - target[1]) ** 2
+    d_min = jnp.sqrt(jnp.minimum(d2_h, d2_end))
+    arc_dist = jnp.minimum((first - 1.0) * ds, look_ahead)
     admissible = (
         valid
         & (gap >= robot.safety)
-        & (vels[:, 0] * vels[:, 0] <= 2.0 * dist * robot.brake_v)
-        & (vels[:, 1] * vels[:, 1] <= 2.0 * dist * robot.brake_w)
+        & (vels[:, 0] * vels[:, 0] <= 2.0 * arc_dist * robot.brake_v)
+        & (vels[:, 1] * vels[:, 1] <= 2.0 * arc_dist * robot.brake_w)
     )
     raw = costs.raw_terms(
-        x_end, y_end, cos_end, sin_end, vels, gap, jnp.sqrt(d2_min), target, robot
+        x_end, y_end, cos_end, sin_end, vels, arc_dist, d_min, target, robot
     )
     terms = costs.normalize(raw, admissible, cfg.normalize)
     score = jnp.where(admissible, costs.weighted_sum(terms, weights), _NEG)
@@ -476,5 +419,6 @@ def select_control(
         best=best,
         any_admissible=any_admissible,
         best_traj=rollout(state, vels[best][None, :], cfg)[0],
+        arc_dist=arc_dist,
     )
     return vel, info

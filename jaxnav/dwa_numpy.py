@@ -1,8 +1,12 @@
 """A plain NumPy DWA step for one robot: the test oracle and the benchmark baseline.
 
 It implements the semantics documented in :mod:`jaxnav.dwa` and :mod:`jaxnav.costs`
-independently (no shared code, float64, loops over samples and rollout steps with
-``np.sin``/``np.cos`` at every step), in the style of PythonRobotics' ``dwa_control``.
+independently (no shared code, float64, loops over samples and arc points with
+``np.sin``/``np.cos`` at every point), in the style of PythonRobotics'
+``dwa_control``: each sample is scored at ``M = cfg.horizon`` points along its
+curvature ``w / v`` at arc lengths ``k L / M`` (``L = v_max T``); the horizon gap
+covers the points within ``v T`` and the pose at ``T``; Fox's dist is the arc length
+of the last point before the first one closer than the safety distance.
 Inputs are the same pytrees as the JAX side, holding NumPy or JAX arrays.
 """
 
@@ -23,9 +27,11 @@ class ReferenceResult(NamedTuple):
     terms: np.ndarray  # [N, 4]
     score: np.ndarray  # [N], -inf where inadmissible
     admissible: np.ndarray  # [N] bool
-    clearance: np.ndarray  # [N]
+    clearance: np.ndarray  # [N] horizon gap
     best: int  # -1 when none admissible
-    traj: np.ndarray  # [N, T, 3]
+    traj: np.ndarray  # [N, T, 3] time rollouts
+    arc_dist: np.ndarray  # [N] Fox's dist [m]
+    arc_gaps: np.ndarray  # [N, M] gap at each arc point [m]
 
 
 def _f(x) -> float:
@@ -77,23 +83,51 @@ def _clearance(field, origin, res, px, py):
     return (1 - fs) * ((1 - fu) * f00 + fu * f01) + fs * ((1 - fu) * f10 + fu * f11)
 
 
-def _gap(traj, cmap, obstacles, robot, cfg):
-    field = np.asarray(cmap.field, dtype=np.float64)
-    origin = np.asarray(cmap.origin, dtype=np.float64)
-    res = _f(cmap.resolution)
-    oxy = np.asarray(obstacles.xy, dtype=np.float64)
-    ovel = np.asarray(obstacles.vel, dtype=np.float64)
-    orad = np.asarray(obstacles.radius, dtype=np.float64)
-    active = np.asarray(obstacles.active, dtype=bool)
-    best = math.inf
-    for k, (px, py, _) in enumerate(traj):
-        t = (k + 1) * cfg.dt
-        best = min(best, _clearance(field, origin, res, px, py))
-        for j in range(len(orad)):
-            if active[j]:
-                ox, oy = oxy[j] + ovel[j] * t
-                best = min(best, math.hypot(px - ox, py - oy) - orad[j])
-    return best - _f(robot.radius)
+_V_EPS = 1e-6  # [m/s] rotation in place at or below
+_H_TOL = 1e-4  # [ds] horizon mask tolerance
+
+
+def _arc_points(x, y, th, v, w, look_ahead, m):
+    """Points at arc lengths k L / m, k = 1..m, on the curvature w / v."""
+    out = []
+    for k in range(1, m + 1):
+        s = k * look_ahead / m
+        if v <= _V_EPS:
+            out.append((x, y))
+            continue
+        kappa = w / v
+        if abs(kappa * s) > 1e-9:
+            out.append(
+                (
+                    x + (math.sin(th + kappa * s) - math.sin(th)) / kappa,
+                    y - (math.cos(th + kappa * s) - math.cos(th)) / kappa,
+                )
+            )
+        else:
+            out.append((x + s * math.cos(th), y + s * math.sin(th)))
+    return out
+
+
+class _Scene:
+    """Obstacles as float64 NumPy; ``gap(px, py, t)`` the robot disc's gap [m]."""
+
+    def __init__(self, cmap, obstacles, robot):
+        self.field = np.asarray(cmap.field, dtype=np.float64)
+        self.origin = np.asarray(cmap.origin, dtype=np.float64)
+        self.res = _f(cmap.resolution)
+        self.oxy = np.asarray(obstacles.xy, dtype=np.float64)
+        self.ovel = np.asarray(obstacles.vel, dtype=np.float64)
+        self.orad = np.asarray(obstacles.radius, dtype=np.float64)
+        self.active = np.asarray(obstacles.active, dtype=bool)
+        self.radius = _f(robot.radius)
+
+    def gap(self, px, py, t):
+        best = _clearance(self.field, self.origin, self.res, px, py)
+        for j in range(len(self.orad)):
+            if self.active[j]:
+                ox, oy = self.oxy[j] + self.ovel[j] * t
+                best = min(best, math.hypot(px - ox, py - oy) - self.orad[j])
+        return best - self.radius
 
 
 def _normalize(raw, adm, mode):
@@ -119,33 +153,51 @@ def select_control(state, target, obstacles, cmap, weights, robot, cfg):
     v0, w0 = (float(a) for a in np.asarray(state.vel, dtype=np.float64))
     tx, ty = (float(a) for a in np.asarray(target, dtype=np.float64))
     samples, window_ok = _window_samples(v0, w0, robot, cfg)
+    scene = _Scene(cmap, obstacles, robot)
+    m = cfg.horizon
+    t_end = cfg.dt * cfg.horizon
+    v_max, safety = _f(robot.v_max), _f(robot.safety)
+    look_ahead = v_max * t_end
     n = len(samples)
     raw = np.zeros((n, 4))
     adm = np.zeros(n, dtype=bool)
     gaps = np.zeros(n)
+    dists = np.zeros(n)
+    arc_gaps = np.zeros((n, m))
     trajs = []
     for i, (v, w) in enumerate(samples):
         traj = _trajectory(x, y, th, v, w, cfg)
         trajs.append(traj)
-        gap = _gap(traj, cmap, obstacles, robot, cfg)
-        dist = max(gap, 0.0)
+        fx, fy, fth = traj[-1]
+        gap = scene.gap(fx, fy, t_end)  # the pose at the horizon
+        d_min = math.hypot(fx - tx, fy - ty)
+        dist, hit = look_ahead, False
+        for k, (px, py) in enumerate(_arc_points(x, y, th, v, w, look_ahead, m)):
+            s = (k + 1) * look_ahead / m
+            t = min(s / v, t_end) if v > _V_EPS else t_end
+            g = scene.gap(px, py, t)
+            arc_gaps[i, k] = g
+            if g < safety and not hit:  # the first point too close
+                dist, hit = k * look_ahead / m, True  # arc length of the one before
+            if k + 1 <= m * v / v_max + _H_TOL:  # reached within the horizon
+                gap = min(gap, g)
+                d_min = min(d_min, math.hypot(px - tx, py - ty))
         gaps[i] = gap
+        dists[i] = dist
         adm[i] = (
             window_ok
-            and gap >= _f(robot.safety)
-            and abs(v) <= math.sqrt(2 * dist * _f(robot.brake_v))
-            and abs(w) <= math.sqrt(2 * dist * _f(robot.brake_w))
+            and gap >= safety
+            and v * v <= 2 * dist * _f(robot.brake_v)
+            and w * w <= 2 * dist * _f(robot.brake_w)
         )
-        fx, fy, fth = traj[-1]
         angle = math.atan2(ty - fy, tx - fx) - fth
         angle = math.atan2(math.sin(angle), math.cos(angle))
         if fx == tx and fy == ty:
             angle = 0.0
-        d_min = min(math.hypot(px - tx, py - ty) for px, py, _ in traj)
         raw[i] = [
             (math.pi - abs(angle)) / math.pi,
             v,
-            min(gap, _f(robot.clearance_cap)),
+            min(dist, _f(robot.clearance_cap)),
             1.0 / (1.0 + d_min),
         ]
     terms = _normalize(raw, adm, cfg.normalize)
@@ -160,7 +212,9 @@ def select_control(state, target, obstacles, cmap, weights, robot, cfg):
         best = -1
         vel = _braking(v0, w0, robot, cfg)
     trajs = np.stack(trajs)
-    return ReferenceResult(vel, vels, raw, terms, score, adm, gaps, best, trajs)
+    return ReferenceResult(
+        vel, vels, raw, terms, score, adm, gaps, best, trajs, dists, arc_gaps
+    )
 
 
 def _braking(v, w, robot, cfg):

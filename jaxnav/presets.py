@@ -14,7 +14,11 @@ The paper leaves these open; the values chosen here are:
 * ``phi = 0.2`` (the Head_smooth weight; ``phi = 0`` is traditional DWA).
 * robot radius 0.2 m.
 * braking decelerations equal to the accelerations (0.2 m/s^2 and 50 deg/s^2).
-* ``clearance_cap = 2 m``: the Dist term stops growing beyond 2 m of clearance.
+* ``clearance_cap = 2 m``: the Dist term (Fox's arc distance to the first point
+  closer than the safety distance, at most ``L = v_max T = 3 m``) stops growing at
+  2 m. Measured on the built-in Figs. 7, 9, 10 with the paper's weights: 1 m
+  succeeds but is slower (60.4, 50.8, 56.2 s), 2 m succeeds (53.9, 50.5, 52.9 s),
+  3 m (no cap) gets stuck in all three.
 
 Scalars are float32 jax arrays, so presets can be swapped into compiled functions
 without recompiling.

@@ -32,9 +32,9 @@ import numpy as np
 
 __all__ = ["reproduce", "astar_tables", "random_study", "STUDY_WEIGHTS", "METHODS"]
 
-# weights of the built-in scenarios and the study (alpha, beta, gamma, phi); the
-# paper's beta = 0.1 makes this DWA stall in front of obstacles (see report.md)
-STUDY_WEIGHTS = (0.1, 0.3, 0.5, 0.2)
+# weights of the built-in scenarios and the study (alpha, beta, gamma, phi): the
+# paper's alpha, beta, gamma and the preset's phi (presets.paper_weights())
+STUDY_WEIGHTS = (0.4, 0.1, 0.5, 0.2)
 METHODS = ("traditional A* + traditional DWA", "improved A* + traditional DWA",
            "fusion (improved A* + Head_smooth)")  # fmt: skip
 # obstacle fraction of the random 30x30 maps: the issue's 20 % gives 61-77 % "stuck"
@@ -319,11 +319,12 @@ def _report(tables, figs, study, versions, settings) -> str:
         "`stuck_blocked_rate`: stuck missions among them (unavoidable: there is no "
         "replanning). `collisions_at_rest`: collisions where a moving disc hit the "
         "robot while it stood (|v| < 0.05 m/s), see jaxnav/randomstudy.py.",
-        "Note: with the paper's weights (0.4, 0.1, 0.5) this DWA slows down and stalls "
-        "in front of discs on its line: its Dist term is the minimum clearance over a "
-        "fixed-time rollout, so a slower (shorter) rollout always scores a larger "
-        "Dist, and gamma 0.5 outweighs beta 0.1 (see jaxnav/costs.py). Figs. 7, 9, 10 "
-        "and the study use the weights above; Fig. 8 uses the paper's weights. "
+        "Note: every run uses the paper's weights (0.4, 0.1, 0.5) and phi = 0.2 "
+        "(phi = 0 for traditional DWA). Dist is Fox et al.'s dist(v, w), the arc "
+        "length along the curvature w / v to the first point closer than the safety "
+        "distance, capped (see jaxnav/costs.py); with the earlier Dist, the minimum "
+        "clearance over a fixed-time rollout, slower samples always scored higher and "
+        "these weights made the DWA stall in front of obstacles. "
         "Results are reported as they come out.",
     ]) + "\n"  # fmt: skip
 

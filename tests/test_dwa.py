@@ -69,11 +69,12 @@ def _term_tolerance(ref, cfg):
 
 def _is_clear_cut(ref, robot, cfg, margin=1e-4):
     """No score ties and no sample near an admissibility threshold."""
-    dist = np.maximum(ref.clearance, 0.0)
+    dist = ref.arc_dist
     v, w = ref.vels[:, 0], ref.vels[:, 1]
     margins = np.concatenate(
         [
             ref.clearance - float(robot.safety),
+            ref.arc_gaps.ravel() - float(robot.safety),
             2 * dist * float(robot.brake_v) - v * v,
             2 * dist * float(robot.brake_w) - w * w,
         ]
@@ -118,6 +119,7 @@ def test_select_control_matches_numpy_reference(cfg):
         np.testing.assert_allclose(np.asarray(vel), ref.vel, atol=1e-6)
         np.testing.assert_allclose(np.asarray(info.vels), ref.vels, atol=1e-6)
         np.testing.assert_allclose(np.asarray(info.clearance), ref.clearance, atol=1e-5)
+        np.testing.assert_allclose(np.asarray(info.arc_dist), ref.arc_dist, atol=1e-5)
         np.testing.assert_allclose(np.asarray(info.raw_terms), ref.raw_terms, atol=1e-5)
         tol = _term_tolerance(ref, cfg)
         np.testing.assert_allclose(np.asarray(info.terms), ref.terms, atol=tol)
@@ -263,3 +265,74 @@ def test_boxed_in_robot_gets_the_braking_command_without_nan(v, w, th):
     )
     for leaf in jax.tree_util.tree_leaves(info):
         assert np.all(np.isfinite(np.asarray(leaf, dtype=np.float64)))
+
+
+def _wall_scene():
+    """2 m x 2 m room (0.05 m cells) with a wall whose face is at x = 1.8 m."""
+    occ = np.zeros((40, 40), bool)
+    occ[:, 36:] = True
+    return dwa.make_clearance_map(make_grid(occ, resolution=0.05))
+
+
+def _no_obstacles():
+    return Obstacles(
+        jnp.zeros((2, 2)), jnp.zeros((2, 2)), jnp.full((2,), 0.3), jnp.zeros(2, bool)
+    )
+
+
+def _state(x, y, th, v, w):
+    return State(jnp.asarray([x, y, th], jnp.float32), jnp.asarray([v, w], jnp.float32))
+
+
+def test_fox_dist_of_an_arc_straight_at_a_wall_is_the_free_distance_along_it():
+    robot, cmap = _robot(), _wall_scene()
+    look_ahead = float(robot.v_max) * CFG.dt * CFG.horizon
+    ds = look_ahead / CFG.horizon
+    for x0 in (0.9, 1.05, 1.2):
+        state = _state(x0, 1.0, 0.0, 0.4, 0.0)
+        _, info = _select(
+            state, jnp.asarray([1.7, 1.0]), _no_obstacles(), cmap,
+            presets.paper_weights(), robot, CFG,
+        )  # fmt: skip
+        vels = np.asarray(info.vels)
+        straight = vels[:, 1] == 0.0
+        assert straight.sum() == CFG.n_v  # w = 0 is the middle of the window
+        # free distance: until the disc is radius + safety from the wall face
+        free = 1.8 - x0 - float(robot.radius) - float(robot.safety)
+        got = np.asarray(info.arc_dist)[straight]
+        assert np.all(got <= free + 1e-5) and np.all(got > free - ds - 1e-5)
+        # the same for every speed: no bias toward slow samples
+        np.testing.assert_array_equal(got, got[0])
+
+
+def test_fox_dist_of_an_arc_that_stays_clear_is_the_look_ahead():
+    robot, cmap = _robot(), _wall_scene()
+    look_ahead = float(robot.v_max) * CFG.dt * CFG.horizon
+    # heading away from the wall, and a tight turn (radius v / w <= 0.2 m) in front
+    # of it: every point of these arcs stays clear (checked densely below)
+    for state in (_state(1.4, 1.0, math.pi, 0.4, 0.0), _state(0.9, 1.0, 0.0, 0.1, 1.3)):
+        _, info = _select(
+            state, jnp.asarray([0.2, 1.0]), _no_obstacles(), cmap,
+            presets.paper_weights(), robot, CFG,
+        )  # fmt: skip
+        x, y, th = (float(a) for a in state.pose)
+        for (v, w), d in zip(info.vels.tolist(), info.arc_dist.tolist(), strict=True):
+            pts = dwa_numpy._arc_points(x, y, th, v, w, look_ahead, 200)
+            gaps = np.asarray(_lookup(cmap, jnp.asarray(pts, jnp.float32)))
+            assert gaps.min() - float(robot.radius) > float(robot.safety)
+            assert d == pytest.approx(look_ahead)
+
+
+def test_rotation_in_place_scores_the_look_ahead_when_clear_and_zero_when_not():
+    robot, cmap = _robot(), _wall_scene()
+    look_ahead = float(robot.v_max) * CFG.dt * CFG.horizon
+    for x0, expect in ((1.0, look_ahead), (1.55, 0.0)):  # 0.25 m < 0.3 m from the wall
+        _, info = _select(
+            _state(x0, 1.0, 0.0, 0.0, 0.0), jnp.asarray([0.2, 1.0]), _no_obstacles(),
+            cmap, presets.paper_weights(), robot, CFG,
+        )  # fmt: skip
+        at_rest = np.asarray(info.vels)[:, 0] == 0.0
+        assert at_rest.any()
+        np.testing.assert_allclose(
+            np.asarray(info.arc_dist)[at_rest], expect, atol=1e-6
+        )

@@ -17,9 +17,10 @@ ROWS = (
     + ["@" + "." * 16 + "@"] * 3
     + ["@" * 18]
 )
-# weights under which this DWA goes around obstacles (the paper's beta = 0.1 stalls)
-WEIGHTS = {"heading": 0.1, "velocity": 0.3, "clearance": 0.5, "smooth": 0.2}
-POPUP = {"x": 11.5, "y": 9.3, "trigger": 3.0}  # on the path, pops up 3 m ahead
+# the paper's weights (phi = 0.2)
+WEIGHTS = {"heading": 0.4, "velocity": 0.1, "clearance": 0.5, "smooth": 0.2}
+# on the path just past the block (the robot passes at y ~ 8.3), pops up 3 m ahead
+POPUP = {"x": 11.5, "y": 8.6, "trigger": 3.0}
 CFG = mission.MissionConfig(max_steps=400, max_key_nodes=16)  # shared: one compile
 
 
@@ -76,8 +77,11 @@ def test_successful_run_never_overlaps_an_obstacle(fusion_popup):
     radius = float(res.scenario.robot.radius)
     gap = _exact_overlap(res, radius)
     assert gap > 0.0
-    # the reported minimum clearance is conservative w.r.t. the exact geometry
-    assert float(res.metrics.min_clearance) <= gap + 1e-3
+    # the reported minimum clearance is conservative w.r.t. the exact geometry, up
+    # to the clearance field's error at convex corners (distance to the blocked
+    # cell's centre minus half a cell: up to (sqrt(2) - 1) / 2 cells too high)
+    corner = (np.sqrt(2.0) - 1.0) / 2.0 * res.scenario.grid.resolution
+    assert float(res.metrics.min_clearance) <= gap + corner + 1e-3
     # the metrics agree with the trajectory
     xy = res.trajectory[:, :2]
     length = np.sum(np.hypot(*np.diff(xy, axis=0).T))

@@ -1,0 +1,116 @@
+"""Static-obstacle lookups for the DWA: the padded clearance field and a bilinear
+lookup written for XLA:CPU, plus :func:`materialize` (compute once, never fuse).
+
+:func:`jaxnav.dwa.lookup_clearance` and :func:`jaxnav.dwa.make_clearance_map` are
+re-exported from :mod:`jaxnav.dwa`.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+from jax import lax
+
+from jaxnav.grid import GridMap, clearance_field
+from jaxnav.types import ClearanceMap
+
+__all__ = ["make_clearance_map", "lookup_clearance", "bilinear", "materialize"]
+
+# float32 n in [0, 2**23) -> uint32 n exactly: bits(n + 2**23) - bits(2**23)
+_MAGIC = np.float32(2.0**23)
+_MAGIC_BITS = np.uint32(0x4B000000)
+_MAGIC_LIMIT = 2**23
+
+
+def make_clearance_map(grid: GridMap) -> ClearanceMap:
+    """Convert a grid into the static-obstacle field used by the DWA.
+
+    The :func:`jaxnav.grid.clearance_field` is padded by one ring of cells whose value
+    is one cell below the neighbouring edge cell (at most ``-res / 2``), so bilinear
+    lookups cross zero at the map border and everything outside the map reads as
+    blocked; the origin moves out by one cell accordingly.
+
+    Args:
+        grid: the occupancy grid.
+
+    Returns:
+        A :class:`ClearanceMap` of float32 jax arrays, field ``[rows + 2, cols + 2]``.
+    """
+    field = clearance_field(grid)
+    res = grid.resolution
+    padded = np.pad(field, 1, mode="edge")
+    ring = np.ones(padded.shape, dtype=bool)
+    ring[1:-1, 1:-1] = False
+    padded[ring] = np.minimum(padded[ring] - res, -0.5 * res)
+    origin = np.asarray(grid.origin, dtype=np.float64) - res
+    return ClearanceMap(
+        field=jnp.asarray(padded, dtype=jnp.float32),
+        origin=jnp.asarray(origin, dtype=jnp.float32),
+        resolution=jnp.asarray(res, dtype=jnp.float32),
+    )
+
+
+def lookup_clearance(cmap: ClearanceMap, xy):
+    """Bilinear clearance [m] at world points ``xy`` f32[..., 2] -> f32[...].
+
+    Interpolates between cell centres; points beyond the outermost centres take the
+    edge value (negative for a map from :func:`make_clearance_map`). The field must
+    have at least 2 rows and 2 columns.
+    """
+    return bilinear(cmap, xy[..., 0], xy[..., 1])
+
+
+def _clamp(a, lo, hi):
+    """``a`` clamped to ``[lo, hi]`` by selects (finite ``a``): XLA:CPU's min/max
+    propagate NaN, which costs several instructions per scalar at every point."""
+    a = jnp.where(a > lo, a, lo)
+    return jnp.where(a < hi, a, hi)
+
+
+def bilinear(cmap: ClearanceMap, x, y, uv=None):
+    """:func:`lookup_clearance` at points ``x``, ``y`` (same shape) [m], or at the
+    cell coordinates ``uv = (u, s)`` (column, row; centres at integers) if given.
+
+    Written for XLA:CPU, which scalarises the gather and everything that feeds its
+    index: cell coordinates are floored and clamped in float and the flat index is
+    formed in float and converted once (by the exact ``+ 2**23`` bit trick where the
+    table is small enough); one 4-float row of a corner table is read per point.
+    """
+    field = cmap.field
+    rows, cols = field.shape
+    inv = 1.0 / cmap.resolution
+    if uv is None:
+        uv = ((x - cmap.origin[0]) * inv - 0.5, (y - cmap.origin[1]) * inv - 0.5)
+    u = _clamp(uv[0], 0.0, cols - 1.0)  # column coordinate
+    s = _clamp(uv[1], 0.0, rows - 1.0)  # row coordinate
+    c0 = jnp.floor(u)
+    c0 = jnp.where(c0 < cols - 2.0, c0, cols - 2.0)
+    r0 = jnp.floor(s)
+    r0 = jnp.where(r0 < rows - 2.0, r0, rows - 2.0)
+    fu = u - c0
+    fs = s - r0
+    # one gather of the four corners per point: [cells, 4] table built once per call
+    corners = jnp.stack(
+        [field[:-1, :-1], field[:-1, 1:], field[1:, :-1], field[1:, 1:]], axis=-1
+    ).reshape(-1, 4)
+    flat = r0 * (cols - 1) + c0  # exact integer in float32
+    if corners.shape[0] < _MAGIC_LIMIT:
+        idx = lax.bitcast_convert_type(flat + _MAGIC, jnp.uint32) - _MAGIC_BITS
+    else:
+        idx = flat.astype(jnp.int32)
+    q = corners.at[idx].get(mode="promise_in_bounds")
+    top = q[..., 0] + fu * (q[..., 1] - q[..., 0])
+    bottom = q[..., 2] + fu * (q[..., 3] - q[..., 2])
+    return top + fs * (bottom - top)
+
+
+def materialize(a):
+    """``a`` itself, computed once rather than fused into (and recomputed by) every
+    consumer: XLA never fuses a reduce into its consumers (and strips
+    ``optimization_barrier`` on CPU). ``max(a, -inf) = a`` exactly."""
+    return lax.reduce(
+        jnp.stack([a, jnp.full_like(a, -jnp.inf)]),
+        jnp.float32(-jnp.inf),
+        lax.max,
+        (0,),
+    )
