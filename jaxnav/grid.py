@@ -172,11 +172,20 @@ def is_free(grid: GridMap, cells) -> np.ndarray:
     return ok & ~grid.occupied[r, c]
 
 
-def _distance_to_blocked(occupied: np.ndarray) -> np.ndarray:
-    """Centre-to-centre distance [cells] from each cell to the nearest blocked cell,
-    with a one-cell blocked border around the map (outside is blocked)."""
-    padded = np.pad(occupied, 1, constant_values=True)
-    return ndimage.distance_transform_edt(~padded)[1:-1, 1:-1]
+def _distance_to_squares(cells: np.ndarray) -> np.ndarray:
+    """Exact Euclidean distance [cells] from every cell centre to the union of the
+    closed unit squares of the ``True`` cells (0 at their own centres).
+
+    The nearest point of a union of grid squares to a cell centre is a square corner
+    or, for a square in the same row or column, the midpoint of its near edge. Both
+    are nodes of the half-cell lattice, so one ``distance_transform_edt`` on that
+    lattice (``[2 rows + 1, 2 cols + 1]``, the squares' nodes as zeros) is exact.
+    """
+    rows, cols = cells.shape
+    nodes = np.zeros((2 * rows + 1, 2 * cols + 1), dtype=bool)
+    nodes[1::2, 1::2] = cells
+    nodes = ndimage.binary_dilation(nodes, structure=np.ones((3, 3), dtype=bool))
+    return ndimage.distance_transform_edt(~nodes)[1::2, 1::2] / 2.0
 
 
 def inflate(grid: GridMap, radius: float) -> GridMap:
@@ -196,20 +205,21 @@ def inflate(grid: GridMap, radius: float) -> GridMap:
 def clearance_field(grid: GridMap) -> np.ndarray:
     """Signed clearance [m] at each cell centre, float32 ``[rows, cols]``.
 
-    For a free cell: the Euclidean distance from its centre to the nearest blocked
-    cell's centre, minus half a cell, i.e. the distance to that cell's near edge (exact
-    for obstacles straight along a row or column, slightly low for diagonal ones).
-    For a blocked cell: minus the same quantity measured to the nearest free cell, so
-    the field crosses zero on obstacle boundaries and bilinear interpolation between
-    centres is continuous. Outside the map counts as blocked. A map with no free cell
-    gets ``-(rows + cols - 0.5) * res`` everywhere. Computed with
-    ``scipy.ndimage.distance_transform_edt``.
+    For a free cell: the exact Euclidean distance from its centre to the nearest point
+    of a blocked cell's square (the map border counts as blocked). For a blocked cell:
+    minus the distance from its centre to the nearest point of a free cell's square.
+    The field crosses zero on obstacle boundaries (+-res/2 at the centres either side of
+    an edge), so bilinear interpolation between centres is continuous. A map with no
+    free cell gets ``-(rows + cols) * res`` everywhere. Computed with
+    ``scipy.ndimage.distance_transform_edt`` on the half-cell lattice.
     """
     res = grid.resolution
-    d_free = _distance_to_blocked(grid.occupied)
-    if grid.occupied.all():  # no free cell to measure to (scipy would return junk)
+    occ = grid.occupied
+    padded = np.pad(occ, 1, constant_values=True)  # outside is blocked
+    d_free = _distance_to_squares(padded)[1:-1, 1:-1]
+    if occ.all():  # no free square to measure to
         d_blocked = np.full(grid.shape, float(grid.rows + grid.cols))
     else:
-        d_blocked = ndimage.distance_transform_edt(grid.occupied)
-    out = np.where(grid.occupied, -(d_blocked - 0.5), d_free - 0.5) * res
+        d_blocked = _distance_to_squares(~occ)
+    out = np.where(occ, -d_blocked, d_free) * res
     return out.astype(np.float32)

@@ -31,9 +31,16 @@ ROOM = np.array(
 )
 
 
+def _square_distance(p: np.ndarray, squares: np.ndarray) -> float:
+    """Distance from point ``p`` to the nearest closed unit square centred at
+    ``squares`` [k, 2] (cell units)."""
+    gap = np.maximum(np.abs(squares - p) - 0.5, 0.0)
+    return float(np.min(np.hypot(gap[:, 0], gap[:, 1])))
+
+
 def _brute_clearance(occupied: np.ndarray, res: float) -> np.ndarray:
-    """Reference: centre-to-centre distances by brute force, with a one-cell blocked
-    ring around the map, minus half a cell; negative inside obstacles."""
+    """Reference: distance from each centre to the nearest square of the other kind,
+    by brute force, with a one-cell blocked ring around the map; negative inside."""
     rows, cols = occupied.shape
     padded = np.pad(occupied, 1, constant_values=True)
     centres = np.argwhere(np.ones_like(padded)).astype(float)
@@ -44,10 +51,9 @@ def _brute_clearance(occupied: np.ndarray, res: float) -> np.ndarray:
         for c in range(cols):
             p = np.array([r + 1.0, c + 1.0])
             if occupied[r, c]:
-                d = np.min(np.hypot(*(free - p).T)) if len(free) else rows + cols
-                out[r, c] = -(d - 0.5)
+                out[r, c] = -_square_distance(p, free) if len(free) else -(rows + cols)
             else:
-                out[r, c] = np.min(np.hypot(*(blocked - p).T)) - 0.5
+                out[r, c] = _square_distance(p, blocked)
     return out * res
 
 
@@ -169,3 +175,13 @@ def test_inflate_is_monotone_in_radius():
         assert np.all(cur >= grid.occupied)
         prev = cur
     assert prev.sum() > grid.occupied.sum()
+
+
+def test_clearance_at_a_convex_corner_is_the_distance_to_the_corner():
+    occ = np.zeros((5, 5), bool)
+    occ[3, 3] = True  # the free cell (2, 2) sees only this square's corner
+    clear = clearance_field(GridMap(occ, resolution=0.5))
+    # centre (2.5, 2.5) to corner (3, 3) in cells: sqrt(0.5); the centre-to-centre
+    # distance minus half a cell would say sqrt(2) - 0.5, 0.207 cells too much
+    assert clear[2, 2] == pytest.approx(np.sqrt(0.5) * 0.5, abs=1e-6)
+    assert clear[2, 3] == pytest.approx(0.25, abs=1e-6)  # straight above: edge
