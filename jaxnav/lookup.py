@@ -22,20 +22,35 @@ _MAGIC_BITS = np.uint32(0x4B000000)
 _MAGIC_LIMIT = 2**23
 
 
-def make_clearance_map(grid: GridMap) -> ClearanceMap:
+def make_clearance_map(grid: GridMap, max_cell: float = 0.25) -> ClearanceMap:
     """Convert a grid into the static-obstacle field used by the DWA.
 
-    The :func:`jaxnav.grid.clearance_field` is padded by one ring of cells whose value
-    is one cell below the neighbouring edge cell (at most ``-res / 2``), so bilinear
-    lookups cross zero at the map border and everything outside the map reads as
-    blocked; the origin moves out by one cell accordingly.
+    Bilinear interpolation of the exact distance field between cell centres reads
+    too high near convex obstacle corners, by up to about 0.3 field cells (0.3 m on a
+    1 m grid, more than the paper's 0.2 m safety distance). So the grid is first
+    subdivided into ``f x f`` sub-cells, ``f = ceil(res / max_cell)``, and
+    :func:`jaxnav.grid.clearance_field` is taken on that finer grid (it is exact at
+    every sub-cell centre): the over-read is then at most about ``0.3 * max_cell``.
+
+    The field is padded by one ring of cells whose value is one cell below the
+    neighbouring edge cell (at most ``-res_f / 2``), so bilinear lookups cross zero at
+    the map border and everything outside the map reads as blocked; the origin moves
+    out by one field cell accordingly.
 
     Args:
         grid: the occupancy grid.
+        max_cell: [m] largest field cell; grids at or below it are used as they are.
 
     Returns:
-        A :class:`ClearanceMap` of float32 jax arrays, field ``[rows + 2, cols + 2]``.
+        A :class:`ClearanceMap` of float32 jax arrays, field
+        ``[f rows + 2, f cols + 2]`` at resolution ``res / f``.
     """
+    if not max_cell > 0:
+        raise ValueError(f"make_clearance_map: max_cell must be > 0, got {max_cell!r}")
+    factor = max(1, int(np.ceil(grid.resolution / max_cell - 1e-9)))
+    if factor > 1:
+        fine = np.repeat(np.repeat(grid.occupied, factor, axis=0), factor, axis=1)
+        grid = GridMap(fine, grid.resolution / factor, grid.origin, grid.y_down)
     field = clearance_field(grid)
     res = grid.resolution
     padded = np.pad(field, 1, mode="edge")
