@@ -16,6 +16,7 @@ This module never imports jax.
 from __future__ import annotations
 
 import math
+import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -43,6 +44,7 @@ __all__ = [
     "write_npy",
     "builtin_maps",
     "builtin_map",
+    "paper_problems",
     "random_map",
 ]
 
@@ -416,6 +418,22 @@ def builtin_map(name: str, **kw) -> GridMap:
 
 
 # ----------------------------------------------------------------------------- random
+
+
+def paper_problems() -> dict[str, tuple[tuple[int, int], tuple[int, int]]]:
+    """The paper study's queries on the built-in maps, from ``maps/paper_maps.toml``.
+
+    Returns:
+        Map name -> ``(start, goal)`` cells ``(row, col)``, in the file's order (the
+        file stores ``[x, y]`` = ``[col, line]``).
+    """
+    text = (resources.files("jaxnav") / "maps" / "paper_maps.toml").read_text(
+        encoding="utf-8"
+    )
+    return {
+        name: (tuple(v["start"][::-1]), tuple(v["goal"][::-1]))
+        for name, v in tomllib.loads(text).items()
+    }
 
 
 def random_map(

@@ -24,8 +24,6 @@ import platform
 import statistics
 import sys
 import time
-import tomllib
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -66,17 +64,16 @@ def astar_tables(repeats: int = 20) -> list[dict]:
     """
     from jaxnav import astar, mapio
 
-    spec = resources.files("jaxnav") / "maps" / "paper_maps.toml"
-    problems = tomllib.loads(spec.read_text(encoding="utf-8"))
+    problems = mapio.paper_problems()
     rows = []
     for table, name in zip(("I", "II", "III"), sorted(problems), strict=False):
         grid = mapio.builtin_map(name)
-        (sx, sy), (gx, gy) = problems[name]["start"], problems[name]["goal"]
+        start, goal = problems[name]
         for planner in ("traditional", "improved"):
             opts = astar.planner_options(planner)
             times = []
             for _ in range(repeats):
-                res = astar.plan(grid, (sy, sx), (gy, gx), opts)
+                res = astar.plan(grid, start, goal, opts)
                 times.append(res.time_s)
             rows.append({
                 "table": table, "map": name, "planner": planner,

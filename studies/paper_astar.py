@@ -27,8 +27,6 @@ import json
 import math
 import statistics
 import time
-import tomllib
-from importlib import resources
 from itertools import product
 from pathlib import Path
 
@@ -38,19 +36,9 @@ from scipy.sparse.csgraph import dijkstra
 
 from jaxnav import astar
 from jaxnav.astar import AStarOptions, HeuristicWeight
-from jaxnav.mapio import builtin_map
+from jaxnav.mapio import builtin_map, paper_problems
 
 MAPS = ("paper_15x15", "paper_30x30", "paper_45x45")
-
-
-def paper_problems() -> dict[str, tuple[tuple[int, int], tuple[int, int]]]:
-    """Map name -> (start, goal) cells (row, col) from jaxnav/maps/paper_maps.toml."""
-    text = (resources.files("jaxnav") / "maps" / "paper_maps.toml").read_text()
-    doc = tomllib.loads(text)
-    return {
-        name: (tuple(v["start"][::-1]), tuple(v["goal"][::-1]))
-        for name, v in doc.items()
-    }
 
 
 # ------------------------------------------------------------ any-angle optimum

@@ -565,3 +565,13 @@ def test_ros_map_names_an_unreadable_image(tmp_path):
     (tmp_path / "junk.pgm").write_text("P5 nonsense")
     path = _write(tmp_path, "j.yaml", TINY_YAML.replace("tiny_ros.pgm", "junk.pgm"))
     _raises(lambda: mapio.read_ros_map(path), "j.yaml", "'image'", "junk.pgm")
+
+
+def test_paper_problems_name_free_cells_of_the_built_in_maps():
+    problems = mapio.paper_problems()
+    assert set(problems) == {"paper_15x15", "paper_30x30", "paper_45x45"}
+    for name, (start, goal) in problems.items():
+        grid = mapio.builtin_map(name)
+        n = grid.rows
+        assert start == (n - 1, 0) and goal == (0, n - 1)  # lower-left -> upper-right
+        assert not grid.occupied[start] and not grid.occupied[goal]
