@@ -9,6 +9,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 
+from jaxnav.atomic import atomic_path
 from jaxnav.grid import GridMap
 
 __all__ = ["draw_grid", "plot_plan"]
@@ -68,7 +69,8 @@ def plot_plan(grid: GridMap, result, path, title: str | None = None) -> Path:
     ax.set_title(title, fontsize=9)
     fig.tight_layout()
     try:
-        fig.savefig(path, dpi=120)
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=120)
     except OSError as err:
         raise OSError(f"cannot write plot {path}: {err.strerror or err}") from err
     return path

@@ -6,7 +6,6 @@ with ``os.replace``, so a reader never sees a half-written file.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +14,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
+from jaxnav.atomic import atomic_path
 from jaxnav.grid import GridMap
 from jaxnav.plot import draw_grid
 
@@ -28,13 +28,10 @@ __all__ = [
 
 
 def _save(fig: Figure, path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
     FigureCanvasAgg(fig)
-    fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight")
-    os.replace(tmp, path)
-    return path
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight")
+    return Path(path)
 
 
 def _draw_obstacles(ax, result, step: int | None = None, label=True):
@@ -173,7 +170,6 @@ def plot_curvature(grid: GridMap, result, path, title: str = ""):
 def animate_mission(grid: GridMap, result, path, fps: int = 10, max_frames: int = 150):
     """Animated GIF of a mission: the robot, its trail and the dynamic discs."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     traj = result.trajectory
     n = len(traj)
     frames = np.unique(np.linspace(0, n - 1, min(n, max_frames)).astype(int))
@@ -194,7 +190,6 @@ def animate_mission(grid: GridMap, result, path, fps: int = 10, max_frames: int 
         ax.set_title(f"t = {k * result.dt:5.1f} s", fontsize=9)
 
     anim = FuncAnimation(fig, draw, frames=frames)
-    tmp = path.with_name(f".{path.name}.tmp.gif")
-    anim.save(tmp, writer=PillowWriter(fps=fps))
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        anim.save(tmp, writer=PillowWriter(fps=fps))
     return path

@@ -19,7 +19,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import os
 import platform
 import statistics
 import sys
@@ -27,6 +26,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from jaxnav.atomic import atomic_path
 
 __all__ = ["reproduce", "astar_tables", "random_study", "STUDY_WEIGHTS", "METHODS"]
 
@@ -43,9 +44,8 @@ _METHOD_SETUP = (("traditional", 0.0), ("improved", 0.0), ("improved", 1.0))
 
 
 def _write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
 
 
 def _csv(rows: list[dict]) -> str:
