@@ -52,6 +52,28 @@ TERM_NAMES = ("heading", "velocity", "clearance", "smooth")
 _BIG = 1e30  # finite stand-in for +-inf in masked reductions
 
 
+def abs_angle(y, x):
+    """``|atan2(y, x)|`` in ``[0, pi]`` (elementwise, float32, absolute error below
+    about 2e-7 rad).
+
+    Cephes' single-precision ``atanf`` (range reduction to ``|t| <= tan(pi / 8)`` and a
+    degree-9 odd polynomial) in plain arithmetic and selects: XLA:CPU emits
+    ``jnp.arctan2`` as scalar code (about 25 ns per call on this CPU) while this
+    vectorises. ``(0, 0)`` gives 0.
+    """
+    ay, ax = jnp.abs(y), jnp.abs(x)
+    hi = jnp.maximum(ax, ay)
+    lo = jnp.minimum(ax, ay)
+    t = lo / jnp.where(hi > 0.0, hi, 1.0)  # in [0, 1]
+    big = t > 0.41421356  # tan(pi / 8)
+    u = jnp.where(big, (t - 1.0) / (t + 1.0), t)
+    z = u * u
+    poly = ((8.05374449538e-2 * z - 1.38776856032e-1) * z + 1.99777106478e-1) * z
+    r = (poly - 3.33329491539e-1) * z * u + u + jnp.where(big, jnp.pi / 4, 0.0)
+    r = jnp.where(ay > ax, jnp.pi / 2 - r, r)
+    return jnp.where(x < 0.0, jnp.pi - r, r)
+
+
 def heading_term(x_end, y_end, cos_end, sin_end, target):
     """Head for each sample: ``(pi - |angle to target|) / pi``.
 
@@ -65,8 +87,8 @@ def heading_term(x_end, y_end, cos_end, sin_end, target):
     """
     ux = target[0] - x_end
     uy = target[1] - y_end
-    angle = jnp.arctan2(cos_end * uy - sin_end * ux, cos_end * ux + sin_end * uy)
-    return (jnp.pi - jnp.abs(angle)) / jnp.pi
+    angle = abs_angle(cos_end * uy - sin_end * ux, cos_end * ux + sin_end * uy)
+    return (jnp.pi - angle) / jnp.pi
 
 
 def velocity_term(vels):
