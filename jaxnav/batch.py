@@ -34,7 +34,18 @@ __all__ = ["FLAT_AXES", "select_controls", "select_controls_flat"]
 
 # XLA:CPU's YNNPACK fusions split the clearance gather into separate, slower
 # kernels (about 2x on the full step on 2 cores); plain XLA fusions are used instead.
-_COMPILER_OPTIONS = {"xla_cpu_experimental_ynn_fusion_type": ""}
+# Fast math without NaN or infinity semantics (the DWA never produces either: every
+# masked value is a finite stand-in) lets LLVM use plain min/max and compares (about
+# +10 % on the full step); division and library functions (sin, cos, sqrt) stay
+# IEEE-exact, so the results match the NumPy reference to float32 rounding.
+_COMPILER_OPTIONS = {
+    "xla_cpu_experimental_ynn_fusion_type": "",
+    "xla_cpu_enable_fast_math": True,
+    "xla_cpu_fast_math_honor_nans": False,
+    "xla_cpu_fast_math_honor_infs": False,
+    "xla_cpu_fast_math_honor_division": True,
+    "xla_cpu_fast_math_honor_functions": True,
+}
 
 # in_axes of (states, targets, obstacles, cmap, weights, robot) for the flat batch
 FLAT_AXES = (0, 0, 0, None, 0, None)

@@ -20,6 +20,7 @@ __all__ = ["make_clearance_map", "lookup_clearance", "bilinear", "materialize"]
 _MAGIC = np.float32(2.0**23)
 _MAGIC_BITS = np.uint32(0x4B000000)
 _MAGIC_LIMIT = 2**23
+_LOWEST = np.float32(-3e38)  # finite stand-in for -inf
 
 
 def make_clearance_map(grid: GridMap, max_cell: float = 0.25) -> ClearanceMap:
@@ -122,10 +123,11 @@ def bilinear(cmap: ClearanceMap, x, y, uv=None):
 def materialize(a):
     """``a`` itself, computed once rather than fused into (and recomputed by) every
     consumer: XLA never fuses a reduce into its consumers (and strips
-    ``optimization_barrier`` on CPU). ``max(a, -inf) = a`` exactly."""
+    ``optimization_barrier`` on CPU). ``max(a, -3e38) = a`` exactly for finite
+    float32 ``a`` (finite, as the DWA kernels are compiled assuming no infinities)."""
     return lax.reduce(
-        jnp.stack([a, jnp.full_like(a, -jnp.inf)]),
-        jnp.float32(-jnp.inf),
+        jnp.stack([a, jnp.full_like(a, _LOWEST)]),
+        jnp.float32(_LOWEST),
         lax.max,
         (0,),
     )

@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from jaxnav import costs, dwa, dwa_numpy, dynamics, presets
+from jaxnav import batch, costs, dwa, dwa_numpy, dynamics, presets
 from jaxnav.grid import make_grid
 from jaxnav.types import DWAConfig, Obstacles, State, Weights
 
@@ -105,29 +105,39 @@ def _reference_cases(n_cases, cfg, seed):
     return out
 
 
+def _check_against_reference(vel, info, ref, cfg):
+    np.testing.assert_array_equal(np.asarray(info.admissible), ref.admissible)
+    assert bool(info.any_admissible) == (ref.best >= 0)
+    if ref.best >= 0:
+        assert int(info.best) == ref.best
+    np.testing.assert_allclose(np.asarray(vel), ref.vel, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(info.vels), ref.vels, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(info.clearance), ref.clearance, atol=1e-5)
+    np.testing.assert_allclose(np.asarray(info.arc_dist), ref.arc_dist, atol=1e-5)
+    np.testing.assert_allclose(np.asarray(info.raw_terms), ref.raw_terms, atol=1e-5)
+    tol = _term_tolerance(ref, cfg)
+    np.testing.assert_allclose(np.asarray(info.terms), ref.terms, atol=tol)
+    adm = ref.admissible
+    np.testing.assert_allclose(np.asarray(info.score)[adm], ref.score[adm], atol=tol)
+
+
 @pytest.mark.parametrize("cfg", [CFG, CFG_MINMAX], ids=["sum", "minmax"])
 def test_select_control_matches_numpy_reference(cfg):
+    """Both the plain jit of the single-robot step and the production entry point
+    (:func:`jaxnav.batch.select_controls_flat`, compiled with its fast-math options,
+    one call over all cases with per-case maps) agree with the NumPy reference."""
     cases = _reference_cases(24, cfg, seed=7 if cfg.normalize == "sum" else 8)
-    n_admissible = 0
-    for args, ref in cases:
-        vel, info = _select(*args)
-        np.testing.assert_array_equal(np.asarray(info.admissible), ref.admissible)
-        assert bool(info.any_admissible) == (ref.best >= 0)
-        if ref.best >= 0:
-            n_admissible += 1
-            assert int(info.best) == ref.best
-        np.testing.assert_allclose(np.asarray(vel), ref.vel, atol=1e-6)
-        np.testing.assert_allclose(np.asarray(info.vels), ref.vels, atol=1e-6)
-        np.testing.assert_allclose(np.asarray(info.clearance), ref.clearance, atol=1e-5)
-        np.testing.assert_allclose(np.asarray(info.arc_dist), ref.arc_dist, atol=1e-5)
-        np.testing.assert_allclose(np.asarray(info.raw_terms), ref.raw_terms, atol=1e-5)
-        tol = _term_tolerance(ref, cfg)
-        np.testing.assert_allclose(np.asarray(info.terms), ref.terms, atol=tol)
-        adm = ref.admissible
-        np.testing.assert_allclose(
-            np.asarray(info.score)[adm], ref.score[adm], atol=tol
-        )
+    n_admissible = sum(ref.best >= 0 for _, ref in cases)
     assert n_admissible >= len(cases) // 2  # the comparison covers real selections
+    for args, ref in cases:
+        _check_against_reference(*_select(*args), ref, cfg)
+    stacked = jax.tree.map(lambda *a: jnp.stack(a), *[args[:5] for args, _ in cases])
+    axes = (0, 0, 0, 0, 0, None)
+    robot = cases[0][0][5]
+    vels, infos = batch.select_controls_flat(*stacked, robot, cfg, in_axes=axes)
+    for i, (_, ref) in enumerate(cases):
+        info = jax.tree.map(lambda a, i=i: a[i], infos)
+        _check_against_reference(vels[i], info, ref, cfg)
 
 
 def test_rollout_matches_per_step_trig_reference_and_w0_is_straight():
