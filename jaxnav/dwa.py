@@ -57,7 +57,7 @@ import numpy as np
 from jax import lax
 
 from jaxnav import costs
-from jaxnav.dynamics import braking_command, dynamic_window, sinc
+from jaxnav.dynamics import braking_command, dynamic_window, sinc_given_sin
 from jaxnav.lookup import bilinear, lookup_clearance, make_clearance_map, materialize
 from jaxnav.types import DWAConfig, Obstacles, RobotParams, State, Weights
 
@@ -124,72 +124,93 @@ def sample_controls(state: State, robot: RobotParams, cfg: DWAConfig):
     return vels, valid
 
 
-def _split(n_steps: int) -> tuple[int, int]:
-    """``(n_q, n_r)`` with ``n_q * n_r >= n_steps`` and ``n_q + n_r`` small."""
-    n_r = max(1, int(round(np.sqrt(n_steps))))
-    return -(-n_steps // n_r), n_r
+def _split(n_points: int) -> tuple[int, int]:
+    """``(n_q, n_r)`` with ``n_q n_r >= n_points`` and ``n_q + n_r`` small."""
+    n_r = max(1, int(round(np.sqrt(n_points))))
+    return -(-n_points // n_r), n_r
 
 
 def _per_w(fn, vels, cfg: DWAConfig, grid: bool):
-    """``fn(w)`` for each sample's ``w`` [N] -> [N, ...].
+    """``fn(w)`` for each sample's ``w``: ``fn`` maps f32[n] to f32[K, n]; the result
+    is f32[K, N].
 
     With ``grid`` (``vels`` from :func:`sample_controls`, sample ``i`` has ``w``
     index ``i % n_w``) ``fn`` runs on the ``n_w`` distinct values only, so its trig is
-    shared by the ``n_v`` samples of each ``w``; the result is the same.
+    shared by the ``n_v`` samples of each ``w``; the result is the same. (Tiled along
+    the minor axis: a tiled ``[N, K]`` table is materialised, ``[K, N]`` rows fuse.)
     """
     if not grid:
         return fn(vels[:, 1])
-    out = fn(vels[: cfg.n_w, 1])
-    return jnp.tile(out, (cfg.n_v,) + (1,) * (out.ndim - 1))
+    return jnp.tile(fn(vels[: cfg.n_w, 1]), (1, cfg.n_v))
 
 
-def _powers(c1, s1, n: int):
-    """``(cos(j a), sin(j a))`` for ``j = 0..n-1`` as f32[N, n] each, from ``c1, s1 =
-    cos(a), sin(a)`` f32[N] by repeated complex multiplication (relative error about
-    ``j`` float32 ulps, also for small angles)."""
-    cs, ss = [jnp.ones_like(c1)], [jnp.zeros_like(s1)]
+def _powers(c1, s1, n: int, c0=None, s0=None):
+    """``(cos(a0 + j a), sin(a0 + j a))`` for ``j = 0..n-1`` as f32[N, n] each, from
+    ``c1, s1 = cos(a), sin(a)`` f32[N] and ``c0, s0 = cos(a0), sin(a0)`` (default
+    ``a0 = 0``) by repeated complex multiplication (relative error about ``j``
+    float32 ulps, also for small angles). Stacked on the leading axis and transposed:
+    XLA:CPU emits a minor-axis stack as scalar code (about 2x slower here)."""
+    cs = [jnp.ones_like(c1) if c0 is None else c0]
+    ss = [jnp.zeros_like(s1) if s0 is None else s0]
     for _ in range(n - 1):
         cs.append(cs[-1] * c1 - ss[-1] * s1)
         ss.append(ss[-1] * c1 + cs[-2] * s1)
-    return jnp.stack(cs, axis=1), jnp.stack(ss, axis=1)
+    return jnp.stack(cs, axis=0).T, jnp.stack(ss, axis=0).T
+
+
+def _cpow(c, s, n: int):
+    """``e^{i n a}`` from ``c, s = cos(a), sin(a)`` by binary powering (``n >= 1``)."""
+    out = None
+    while n:
+        if n & 1:
+            out = (
+                (c, s)
+                if out is None
+                else (out[0] * c - out[1] * s, out[1] * c + out[0] * s)
+            )
+        n >>= 1
+        if n:
+            c, s = c * c - s * s, 2.0 * c * s
+    return out
 
 
 def _arc_offsets(state: State, vels, ds, n_points: int):
-    """Arc points relative to the start, f32[N, 2, M] [m] (``[:, 0]`` x, ``[:, 1]`` y).
+    """Arc points relative to the start, f32[N, 2, n_points] [m] (``[:, 0]`` x,
+    ``[:, 1]`` y).
 
-    Point ``k = 1..M`` lies at arc length ``s_k = k ds`` on the curvature
+    Point ``k = 1..n_points`` lies at arc length ``s_k = k ds`` on the curvature
     ``w / v``: ``s_k sinc(phi_k) e^{i (theta0 + phi_k)} = (ds / b) sin(phi_k)
     e^{i (theta0 + phi_k)}`` with ``phi_k = k b`` and ``b = w ds / (2 v)``.
-    ``e^{i phi_k}`` for ``k = q n_r + r`` is the product ``e^{i r b} e^{i q n_r b}``,
-    so each sample needs only ``n_q + n_r`` (about ``2 sqrt(M)``) sin/cos pairs, and
-    each point 9 multiply-adds (fused into the point loop). ``sin(phi_k) / b`` needs
-    no Taylor branch: the angle-addition products keep ``sin`` of small angles to
-    float32 relative precision, and ``|b| < 1e-20`` is replaced by ``1e-20`` (a
-    straight line). Zero for ``v <= 1e-6``.
+    ``e^{i phi_k}`` for ``k = 1 + q n_r + r`` is the product
+    ``e^{i r b} e^{i (1 + q n_r) b}``, so each sample needs 2 sin/cos and
+    ``n_q + n_r`` (about ``2 sqrt(M)``) complex powers, and each point 9
+    multiply-adds (fused into the point loop). ``sin(phi_k) / b`` needs no Taylor
+    branch: the angle-addition products keep ``sin`` of small angles to float32
+    relative precision, and ``|b| < 1e-20`` is replaced by ``1e-20`` (a straight
+    line). Zero for ``v <= 1e-6``.
 
     Args:
         state: start state (uses ``pose[2]``).
         vels: f32[N, 2] commands.
-        ds: f32[] arc-length step [m].
-        n_points: static ``M``.
+        ds: f32[] or f32[N] arc-length step [m].
+        n_points: static number of points.
     """
-    n_q, n_r = _split(n_points + 1)
+    n_q, n_r = _split(n_points)
     th0 = state.pose[2]
     v, w = vels[:, 0], vels[:, 1]
     moving = v > _V_EPS
     b = 0.5 * ds * w / jnp.where(moving, v, 1.0)  # [rad] half heading change / step
     b = jnp.where(jnp.abs(b) < _TINY, _TINY, b)
     scale = jnp.where(moving, ds / b, 0.0)  # [m / rad]
-    # sin/cos of b and n_r b only (4 per sample, materialised: XLA counts trig as
-    # cheap and would recompute it in every consumer); e^{i r b} and e^{i q n_r b}
-    # by complex powers, the heading part by rotating with theta0
-    base = materialize(
-        jnp.stack([jnp.cos(b), jnp.sin(b), jnp.cos(n_r * b), jnp.sin(n_r * b)], 1)
-    )
-    rc, rs = _powers(base[:, 0], base[:, 1], n_r)
-    qc, qs = _powers(base[:, 2], base[:, 3], n_q)
+    # sin/cos of b only (materialised: XLA counts trig as cheap and would recompute
+    # it in every consumer); e^{i r b} and e^{i (1 + q n_r) b} by complex powers, the
+    # heading part by rotating with theta0
+    base = materialize(jnp.stack([jnp.cos(b), jnp.sin(b)], 0))
+    step = _cpow(base[0], base[1], n_r)  # e^{i n_r b}
+    rc, rs = _powers(base[0], base[1], n_r)
+    qc, qs = _powers(step[0], step[1], n_q, base[0], base[1])
     c0, s0 = jnp.cos(th0), jnp.sin(th0)
-    hqc, hqs = c0 * qc - s0 * qs, s0 * qc + c0 * qs  # e^{i (theta0 + q n_r b)}
+    hqc, hqs = c0 * qc - s0 * qs, s0 * qc + c0 * qs  # e^{i (theta0 + (1+q n_r) b)}
     # not materialised either: XLA recomputes these few products in the point loop
     # (cheaper than writing and reading back an [N, 2 n_r + 4 n_q] table)
     tab = jnp.concatenate([rc, rs, qc, qs, hqc, hqs], axis=1)
@@ -198,8 +219,8 @@ def _arc_offsets(state: State, vels, ds, n_points: int):
         tab[:, 2 * n_r + i * n_q : 2 * n_r + (i + 1) * n_q, None] for i in range(4)
     )  # [N, n_q, 1]
 
-    def flat(a):  # [N, n_q, n_r] over k = q n_r + r -> [N, M] for k = 1..M
-        return a.reshape(-1, n_q * n_r)[:, 1 : n_points + 1]
+    def flat(a):  # [N, n_q, n_r] over k - 1 = q n_r + r -> [N, n_points]
+        return a.reshape(-1, n_q * n_r)[:, :n_points]
 
     length = scale[:, None] * flat(qs * rc + qc * rs)  # (ds / b) sin(k b)
     hc = flat(hqc * rc - hqs * rs)  # cos(theta0 + k b)
@@ -221,27 +242,33 @@ def _final_pose(state: State, vels, cfg: DWAConfig, grid: bool = False):
     t_end = cfg.dt * cfg.horizon
     th0 = state.pose[2]
 
-    def trig(w):
-        half = 0.5 * w * t_end
-        mid = th0 + half
-        end = th0 + w * t_end
-        parts = [sinc(half), jnp.cos(mid), jnp.sin(mid), jnp.cos(end), jnp.sin(end)]
-        return materialize(jnp.stack(parts, axis=1))
+    c0, s0 = jnp.cos(th0), jnp.sin(th0)
 
-    tab = _per_w(trig, vels, cfg, grid)
-    length = vels[:, 0] * t_end * tab[:, 0]
-    x = state.pose[0] + length * tab[:, 1]
-    y = state.pose[1] + length * tab[:, 2]
-    return x, y, tab[:, 3], tab[:, 4]
+    def trig(w):
+        # sin/cos of the half turn only; e^{i theta(T / 2)} and e^{i theta(T)} by
+        # rotating e^{i theta0} (stacked on the leading axis: see _powers)
+        half = 0.5 * w * t_end
+        ch, sh = jnp.cos(half), jnp.sin(half)
+        sinc_h = sinc_given_sin(half, sh)
+        cm, sm = c0 * ch - s0 * sh, s0 * ch + c0 * sh
+        ce, se = cm * ch - sm * sh, sm * ch + cm * sh
+        return materialize(jnp.stack([sinc_h, cm, sm, ce, se], axis=0))
+
+    tab = _per_w(trig, vels, cfg, grid)  # [5, N]
+    length = vels[:, 0] * t_end * tab[0]
+    x = state.pose[0] + length * tab[1]
+    y = state.pose[1] + length * tab[2]
+    return x, y, tab[3], tab[4]
 
 
 def rollout(state: State, vels, cfg: DWAConfig):
     """Poses along each sample's time rollout at ``t = dt, 2 dt, ..., T dt``.
 
     Exact arcs (straight lines for ``w = 0``) in closed form,
-    ``p0 + v t sinc(w t / 2) e^{i (theta0 + w t / 2)}``. Not on the hot path
-    (:func:`select_control` evaluates arc points instead); used for
-    ``DWAInfo.best_traj``.
+    ``p0 + v t sinc(w t / 2) e^{i (theta0 + w t / 2)}``: the arc points of
+    :func:`_arc_offsets` with the per-sample step ``ds = v dt`` (2 sin/cos per
+    sample, no trig per step). Not on the hot path (:func:`select_control` evaluates
+    arc points instead); used for ``DWAInfo.best_traj``.
 
     Args:
         state: start state (uses ``pose``).
@@ -251,14 +278,11 @@ def rollout(state: State, vels, cfg: DWAConfig):
     Returns:
         f32[N, T, 3] poses ``[x, y, theta]``, theta unwrapped (``theta0 + k w dt``).
     """
-    t = cfg.dt * jnp.arange(1, cfg.horizon + 1, dtype=jnp.float32)
-    v, w = vels[:, 0][:, None], vels[:, 1][:, None]
-    half = 0.5 * w * t[None, :]
-    chord = v * t[None, :] * sinc(half)
-    mid = state.pose[2] + half
-    x = state.pose[0] + chord * jnp.cos(mid)
-    y = state.pose[1] + chord * jnp.sin(mid)
-    return jnp.stack([x, y, state.pose[2] + 2.0 * half], axis=2)
+    off = _arc_offsets(state, vels, vels[:, 0] * cfg.dt, cfg.horizon)  # [N, 2, T]
+    k = jnp.arange(1, cfg.horizon + 1, dtype=jnp.float32)[None, :]
+    theta = state.pose[2] + (cfg.dt * vels[:, 1])[:, None] * k
+    x, y = state.pose[0] + off[:, 0], state.pose[1] + off[:, 1]
+    return jnp.stack([x, y, theta], axis=2)
 
 
 def _disc_gap(x, y, t, obstacles: Obstacles):

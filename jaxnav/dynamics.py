@@ -14,7 +14,14 @@ import jax.numpy as jnp
 
 from jaxnav.types import DWAConfig, RobotParams, State
 
-__all__ = ["step", "dynamic_window", "braking_command", "sinc", "wrap_angle"]
+__all__ = [
+    "step",
+    "dynamic_window",
+    "braking_command",
+    "sinc",
+    "sinc_given_sin",
+    "wrap_angle",
+]
 
 _TAYLOR_BELOW = 1e-3  # [rad] |x| below which sinc uses its Taylor series
 
@@ -31,6 +38,17 @@ def sinc(x):
     small = jnp.abs(x) < _TAYLOR_BELOW
     x_safe = jnp.where(small, jnp.ones_like(x), x)
     return jnp.where(small, 1.0 - x * x / 6.0, jnp.sin(x_safe) / x_safe)
+
+
+def sinc_given_sin(x, sin_x):
+    """:func:`sinc` when ``sin_x = sin(x)`` is at hand (no further trig).
+
+    Args:
+        x: any shape [rad].
+        sin_x: ``sin(x)``, same shape.
+    """
+    small = jnp.abs(x) < _TAYLOR_BELOW
+    return jnp.where(small, 1.0 - x * x / 6.0, sin_x / jnp.where(small, 1.0, x))
 
 
 def wrap_angle(theta):
