@@ -32,20 +32,7 @@ from jaxnav.types import (
 
 __all__ = ["FLAT_AXES", "select_controls", "select_controls_flat"]
 
-# XLA:CPU's YNNPACK fusions split the clearance gather into separate, slower
-# kernels (about 2x on the full step on 2 cores); plain XLA fusions are used instead.
-# Fast math without NaN or infinity semantics (the DWA never produces either: every
-# masked value is a finite stand-in) lets LLVM use plain min/max and compares (about
-# +10 % on the full step); division and library functions (sin, cos, sqrt) stay
-# IEEE-exact, so the results match the NumPy reference to float32 rounding.
-_COMPILER_OPTIONS = {
-    "xla_cpu_experimental_ynn_fusion_type": "",
-    "xla_cpu_enable_fast_math": True,
-    "xla_cpu_fast_math_honor_nans": False,
-    "xla_cpu_fast_math_honor_infs": False,
-    "xla_cpu_fast_math_honor_division": True,
-    "xla_cpu_fast_math_honor_functions": True,
-}
+_COMPILER_OPTIONS = dwa.COMPILER_OPTIONS
 
 # in_axes of (states, targets, obstacles, cmap, weights, robot) for the flat batch
 FLAT_AXES = (0, 0, 0, None, 0, None)
@@ -174,7 +161,11 @@ def _mission_one(spec, cmap, weights, cfg):
     return mission.mission(spec, cmap, weights, cfg)
 
 
-@functools.partial(jax.jit, static_argnames=("cfg", "per_robot_map"))
+@functools.partial(
+    jax.jit,
+    static_argnames=("cfg", "per_robot_map"),
+    compiler_options=_COMPILER_OPTIONS,
+)
 def simulate_missions(specs, cmap, weights, cfg, per_robot_map: bool = False):
     """Whole missions for ``R`` robots (scenarios) under each of ``W`` weight settings.
 
@@ -197,7 +188,9 @@ def simulate_missions(specs, cmap, weights, cfg, per_robot_map: bool = False):
     return over_weights(specs, cmap, weights)
 
 
-@functools.partial(jax.jit, static_argnames=("per_robot_map",))
+@functools.partial(
+    jax.jit, static_argnames=("per_robot_map",), compiler_options=_COMPILER_OPTIONS
+)
 def _init_flat(specs, cmap, per_robot_map):
     from jaxnav import mission
 
@@ -206,7 +199,11 @@ def _init_flat(specs, cmap, per_robot_map):
     )
 
 
-@functools.partial(jax.jit, static_argnames=("cfg", "n_steps", "per_robot_map"))
+@functools.partial(
+    jax.jit,
+    static_argnames=("cfg", "n_steps", "per_robot_map"),
+    compiler_options=_COMPILER_OPTIONS,
+)
 def _advance_flat(carry, specs, cmap, weights, cfg, n_steps, per_robot_map):
     from jaxnav import mission
 

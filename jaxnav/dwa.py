@@ -15,10 +15,12 @@ One control step (:func:`select_control`):
    ``v <= 1e-6`` (rotation in place) every point is the start position. The robot
    reaches ``p_k`` at ``t_k = s_k / v``; dynamic discs are predicted at constant
    velocity at ``min(t_k, T)`` (frozen at their horizon position beyond it). Closed
-   form with 4 sin/cos per sample (``e^{i k b}`` by angle addition from complex
+   form with 2 sin/cos per sample (``e^{i k b}`` by angle addition from complex
    powers, see :func:`_arc_offsets`), no trig per point and no serial recurrence
    over the points (which XLA:CPU fuses badly); the point tables are recomputed in
-   the fused point loop rather than materialised (memory traffic costs more).
+   the fused point loop rather than materialised (memory traffic costs more). The
+   points are laid out as an ``[n_q, 8]`` grid (``_LANES``) so that XLA:CPU runs
+   the point loop as full 8-wide vectors.
 3. Per point, ``gap_k = min(static(p_k), min_j |p_k - o_j(t_k)| - r_j) - radius``
    (static: bilinear lookup in the :class:`~jaxnav.types.ClearanceMap`; ``j`` over
    the active dynamic discs). From one reduction over the points:
@@ -53,7 +55,6 @@ from __future__ import annotations
 from typing import Any, NamedTuple
 
 import jax.numpy as jnp
-import numpy as np
 from jax import lax
 
 from jaxnav import costs
@@ -62,6 +63,7 @@ from jaxnav.lookup import bilinear, lookup_clearance, make_clearance_map, materi
 from jaxnav.types import DWAConfig, Obstacles, RobotParams, State, Weights
 
 __all__ = [
+    "COMPILER_OPTIONS",
     "DWAInfo",
     "make_clearance_map",
     "lookup_clearance",
@@ -77,6 +79,29 @@ _FAR = 1e6  # [m] distance to an inactive obstacle / a masked point
 _V_EPS = 1e-6  # [m/s] at or below: rotation in place
 _H_TOL = 1e-4  # [ds] tolerance of the horizon mask s_k <= v T
 _TINY = 1e-20  # [rad] |b| below: straight (no 0 / 0)
+# Points per row of the point grid: XLA:CPU vectorises the innermost axis of the point
+# reduction 8 floats wide (AVX2), so a [n_q, 8] grid runs as full vectors; a flat
+# point axis of 30 ran 4 wide plus a scalar tail (about 8 % slower end to end), and
+# rows of 6 or 16 were slower still.
+_LANES = 8
+
+# How every jitted entry point that runs the DWA step is compiled (jaxnav.batch,
+# jaxnav.mission.run_mission), as jax.jit(compiler_options=...); XLA:CPU options,
+# ignored by other backends. YNNPACK fusions split the clearance gather into
+# separate, slower kernels (about 2x on the full step on 2 cores), so plain XLA
+# fusions are used. Fast math without NaN or infinity semantics (the DWA never
+# produces either: every masked value is a finite stand-in) lets LLVM use plain
+# min/max and compares (about +10 % on the full step); division and library
+# functions (sin, cos, sqrt) stay exact, so results match the NumPy reference to
+# float32 rounding (tests/test_dwa.py checks the compiled entry point).
+COMPILER_OPTIONS = {
+    "xla_cpu_experimental_ynn_fusion_type": "",
+    "xla_cpu_enable_fast_math": True,
+    "xla_cpu_fast_math_honor_nans": False,
+    "xla_cpu_fast_math_honor_infs": False,
+    "xla_cpu_fast_math_honor_division": True,
+    "xla_cpu_fast_math_honor_functions": True,
+}
 
 
 class DWAInfo(NamedTuple):
@@ -124,10 +149,10 @@ def sample_controls(state: State, robot: RobotParams, cfg: DWAConfig):
     return vels, valid
 
 
-def _split(n_points: int) -> tuple[int, int]:
-    """``(n_q, n_r)`` with ``n_q n_r >= n_points`` and ``n_q + n_r`` small."""
-    n_r = max(1, int(round(np.sqrt(n_points))))
-    return -(-n_points // n_r), n_r
+def _point_grid(n_points: int) -> tuple[int, int]:
+    """``(n_q, _LANES)``: the ``[n_q, 8]`` grid holding points ``k = 1 + 8 q + r``,
+    ``n_q = ceil(n_points / 8)`` (points past ``n_points`` are masked)."""
+    return -(-n_points // _LANES), _LANES
 
 
 def _per_w(fn, vels, cfg: DWAConfig, grid: bool):
@@ -175,27 +200,27 @@ def _cpow(c, s, n: int):
 
 
 def _arc_offsets(state: State, vels, ds, n_points: int):
-    """Arc points relative to the start, f32[N, 2, n_points] [m] (``[:, 0]`` x,
-    ``[:, 1]`` y).
+    """Arc points relative to the start, f32[N, 2, n_q, 8] [m] (``[:, 0]`` x,
+    ``[:, 1]`` y; point ``k = 1 + 8 q + r`` at ``[..., q, r]``, see
+    :func:`_point_grid`; the grid's points past ``n_points`` continue the arc).
 
-    Point ``k = 1..n_points`` lies at arc length ``s_k = k ds`` on the curvature
-    ``w / v``: ``s_k sinc(phi_k) e^{i (theta0 + phi_k)} = (ds / b) sin(phi_k)
+    Point ``k`` lies at arc length ``s_k = k ds`` on the curvature ``w / v``:
+    ``s_k sinc(phi_k) e^{i (theta0 + phi_k)} = (ds / b) sin(phi_k)
     e^{i (theta0 + phi_k)}`` with ``phi_k = k b`` and ``b = w ds / (2 v)``.
-    ``e^{i phi_k}`` for ``k = 1 + q n_r + r`` is the product
-    ``e^{i r b} e^{i (1 + q n_r) b}``, so each sample needs 2 sin/cos and
-    ``n_q + n_r`` (about ``2 sqrt(M)``) complex powers, and each point 9
-    multiply-adds (fused into the point loop). ``sin(phi_k) / b`` needs no Taylor
-    branch: the angle-addition products keep ``sin`` of small angles to float32
-    relative precision, and ``|b| < 1e-20`` is replaced by ``1e-20`` (a straight
-    line). Zero for ``v <= 1e-6``.
+    ``e^{i phi_k}`` is the product ``e^{i r b} e^{i (1 + 8 q) b}``, so each sample
+    needs 2 sin/cos and ``n_q + 8`` complex powers, and each point 9 multiply-adds
+    (fused into the point loop). ``sin(phi_k) / b`` needs no Taylor branch: the
+    angle-addition products keep ``sin`` of small angles to float32 relative
+    precision, and ``|b| < 1e-20`` is replaced by ``1e-20`` (a straight line). Zero
+    for ``v <= 1e-6``.
 
     Args:
         state: start state (uses ``pose[2]``).
         vels: f32[N, 2] commands.
         ds: f32[] or f32[N] arc-length step [m].
-        n_points: static number of points.
+        n_points: static number of points needed.
     """
-    n_q, n_r = _split(n_points)
+    n_q, n_r = _point_grid(n_points)
     th0 = state.pose[2]
     v, w = vels[:, 0], vels[:, 1]
     moving = v > _V_EPS
@@ -203,30 +228,21 @@ def _arc_offsets(state: State, vels, ds, n_points: int):
     b = jnp.where(jnp.abs(b) < _TINY, _TINY, b)
     scale = jnp.where(moving, ds / b, 0.0)  # [m / rad]
     # sin/cos of b only (materialised: XLA counts trig as cheap and would recompute
-    # it in every consumer); e^{i r b} and e^{i (1 + q n_r) b} by complex powers, the
+    # it in every consumer); e^{i r b} and e^{i (1 + 8 q) b} by complex powers, the
     # heading part by rotating with theta0
     base = materialize(jnp.stack([jnp.cos(b), jnp.sin(b)], 0))
-    step = _cpow(base[0], base[1], n_r)  # e^{i n_r b}
+    step = _cpow(base[0], base[1], n_r)  # e^{i 8 b}
     rc, rs = _powers(base[0], base[1], n_r)
     qc, qs = _powers(step[0], step[1], n_q, base[0], base[1])
     c0, s0 = jnp.cos(th0), jnp.sin(th0)
-    hqc, hqs = c0 * qc - s0 * qs, s0 * qc + c0 * qs  # e^{i (theta0 + (1+q n_r) b)}
-    # not materialised either: XLA recomputes these few products in the point loop
-    # (cheaper than writing and reading back an [N, 2 n_r + 4 n_q] table)
-    tab = jnp.concatenate([rc, rs, qc, qs, hqc, hqs], axis=1)
-    rc, rs = tab[:, None, :n_r], tab[:, None, n_r : 2 * n_r]  # [N, 1, n_r]
-    qc, qs, hqc, hqs = (
-        tab[:, 2 * n_r + i * n_q : 2 * n_r + (i + 1) * n_q, None] for i in range(4)
-    )  # [N, n_q, 1]
-
-    def flat(a):  # [N, n_q, n_r] over k - 1 = q n_r + r -> [N, n_points]
-        return a.reshape(-1, n_q * n_r)[:, :n_points]
-
-    length = scale[:, None] * flat(qs * rc + qc * rs)  # (ds / b) sin(k b)
-    hc = flat(hqc * rc - hqs * rs)  # cos(theta0 + k b)
-    hs = flat(hqs * rc + hqc * rs)
+    hqc, hqs = c0 * qc - s0 * qs, s0 * qc + c0 * qs  # e^{i (theta0 + (1 + 8 q) b)}
+    rc, rs = rc[:, None, :], rs[:, None, :]  # [N, 1, 8]
+    qc, qs, hqc, hqs = (a[:, :, None] for a in (qc, qs, hqc, hqs))  # [N, n_q, 1]
+    length = scale[:, None, None] * (qs * rc + qc * rs)  # (ds / b) sin(k b)
+    hc = hqc * rc - hqs * rs  # cos(theta0 + k b)
+    hs = hqs * rc + hqc * rs
     # not materialised: recomputing an entry (9 flops) in the fused point loop is
-    # cheaper than writing and reading back the [N, 2, M] table
+    # cheaper than writing and reading back the [N, 2, n_q, 8] table
     return jnp.stack([length * hc, length * hs], axis=1)
 
 
@@ -278,7 +294,8 @@ def rollout(state: State, vels, cfg: DWAConfig):
     Returns:
         f32[N, T, 3] poses ``[x, y, theta]``, theta unwrapped (``theta0 + k w dt``).
     """
-    off = _arc_offsets(state, vels, vels[:, 0] * cfg.dt, cfg.horizon)  # [N, 2, T]
+    off = _arc_offsets(state, vels, vels[:, 0] * cfg.dt, cfg.horizon)
+    off = off.reshape(off.shape[0], 2, -1)[:, :, : cfg.horizon]  # [N, 2, T]
     k = jnp.arange(1, cfg.horizon + 1, dtype=jnp.float32)[None, :]
     theta = state.pose[2] + (cfg.dt * vels[:, 1])[:, None] * k
     x, y = state.pose[0] + off[:, 0], state.pose[1] + off[:, 1]
@@ -322,7 +339,8 @@ def clearance_along(traj, cmap, obstacles: Obstacles, robot, cfg):
 
 
 def _arc_minima(state, vels, off, target, cmap, obstacles: Obstacles, robot, cfg):
-    """One variadic reduction over the ``M`` arc points of every sample.
+    """One variadic reduction over the ``M`` arc points of every sample (``off`` from
+    :func:`_arc_offsets`, the ``[n_q, 8]`` point grid; points past ``M`` are masked).
 
     Per point: the static clearance and each disc's squared centre distance, masked
     to the horizon points (``sqrt`` and radius applied after the minimum, exact as
@@ -335,16 +353,17 @@ def _arc_minima(state, vels, off, target, cmap, obstacles: Obstacles, robot, cfg
         (``_FAR``-based when none is in the horizon), minimum squared target distance
         [m^2], and the first hit index in ``1..M+1`` (``M + 1``: none), as float.
     """
-    n_points = off.shape[2]
+    n_points = cfg.horizon
     t_end = cfg.dt * cfg.horizon
     ds = robot.v_max * t_end / n_points
     v = vels[:, 0]
     moving = v > _V_EPS
-    k = jnp.arange(1, n_points + 1, dtype=jnp.float32)[None, :]
+    n_q, n_r = off.shape[2], off.shape[3]
+    k = (1.0 + jnp.arange(n_q * n_r, dtype=jnp.float32).reshape(n_q, n_r))[None]
     tau = jnp.where(moving, ds / jnp.where(moving, v, 1.0), 2.0 * t_end)  # [s / pt]
-    t = jnp.minimum(k * tau[:, None], t_end)  # [N, M]
+    t = jnp.minimum(k * tau[:, None, None], t_end)  # [N, n_q, 8]
     k_max = n_points * v / robot.v_max + _H_TOL  # last horizon point, in units of ds
-    h = k <= k_max[:, None]
+    h = k <= k_max[:, None, None]
     x, y = state.pose[0] + off[:, 0], state.pose[1] + off[:, 1]
     inv = 1.0 / cmap.resolution
     u0 = (state.pose[0] - cmap.origin[0]) * inv - 0.5
@@ -363,12 +382,12 @@ def _arc_minima(state, vels, off, target, cmap, obstacles: Obstacles, robot, cfg
         hit = hit | (d2 < r2)
         parts.append(jnp.where(h, d2, far2))
     parts.append(jnp.where(h, (x - target[0]) ** 2 + (y - target[1]) ** 2, far2))
-    parts.append(jnp.where(hit, k, n_points + 1.0))
+    parts.append(jnp.where(hit & (k <= n_points), k, n_points + 1.0))
     mins = lax.reduce(
         tuple(parts),
         tuple(jnp.float32(_FAR * _FAR) for _ in parts),
         lambda a, b: tuple(jnp.minimum(p, q) for p, q in zip(a, b, strict=True)),
-        (1,),
+        (1, 2),
     )
     g = mins[0]
     for j in range(obstacles.xy.shape[0]):

@@ -327,7 +327,9 @@ def mission(spec: MissionSpec, cmap: ClearanceMap, weights: Weights, cfg):
     return metrics(c, cfg), jnp.concatenate([first, rows], axis=0)
 
 
-@functools.partial(jax.jit, static_argnames="cfg")
+@functools.partial(
+    jax.jit, static_argnames="cfg", compiler_options=dwa.COMPILER_OPTIONS
+)
 def run_mission(spec: MissionSpec, cmap: ClearanceMap, weights: Weights, cfg):
     """One whole mission, jitted once per ``cfg``: ``(MissionMetrics, f32[S+1, 5])``.
 
