@@ -1,7 +1,8 @@
 """jaxnav: improved A* + DWA fusion planner for batched parameter studies.
 
 The global side (``grid``, ``mapio``, ``astar``, ``keynodes``) is NumPy only; the local
-side (``dynamics``, ``dwa``, ``costs``, ``mission``, ``batch``, ``tune``) is JAX.
+side (``dynamics``, ``dwa``, ``costs``, ``mission``, ``batch``) is JAX; ``study`` and
+``sweep`` run weight / planner studies over scenario suites.
 Public names are re-exported here and imported lazily, so ``import jaxnav`` and the
 NumPy planner stay free of jax until a JAX name is used. The main job is reached as a
 module: ``from jaxnav.reproduce import reproduce``.
@@ -79,6 +80,11 @@ _EXPORTS: dict[str, str] = {
     "simulate": "mission",
     "MissionConfig": "mission",
     "MissionResult": "mission",
+    # study files and sweeps
+    "load_study": "study",
+    "parse_study": "study",
+    "Study": "study",
+    "run_study": "sweep",
 }
 
 __all__ = sorted(_EXPORTS) + ["__version__"]

@@ -265,6 +265,36 @@ def _cmd_reproduce(args) -> int:
     return 0
 
 
+# ------------------------------------------------------------------------ sweep
+
+
+def _add_sweep(subparsers) -> None:
+    p = subparsers.add_parser(
+        "sweep", help="run (or resume) a weight / planner study over a scenario suite"
+    )
+    p.add_argument("study", help="a study .toml file (see jaxnav/study.py)")
+    p.add_argument(
+        "--out",
+        default="sweep_out",
+        metavar="DIR",
+        help="output folder, reused to resume (default: sweep_out)",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _cmd_sweep(args) -> int:
+    from jaxnav import study, sweep
+
+    res = sweep.run_study(
+        study.load_study(args.study), args.out, progress=not args.no_progress
+    )
+    best = res.summary.sort_values("success_rate", ascending=False, kind="stable")
+    print(f"{len(res.table)} missions in {res.n_chunks} chunks ({res.n_resumed} "
+          f"resumed) -> {os.path.join(args.out, 'results.parquet')}, summary.csv")
+    print(best.head(5).to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+    return 0
+
+
 # ---------------------------------------------------------------------- driver
 
 COMMANDS: list[tuple[str, Callable, Callable]] = [
@@ -272,6 +302,7 @@ COMMANDS: list[tuple[str, Callable, Callable]] = [
     ("scen", _add_scen, _cmd_scen),
     ("simulate", _add_simulate, _cmd_simulate),
     ("reproduce", _add_reproduce, _cmd_reproduce),
+    ("sweep", _add_sweep, _cmd_sweep),
 ]
 
 

@@ -108,15 +108,15 @@ class MissionSpec(NamedTuple):
     params: MissionParams
 
 
-def global_plan(grid, start_xy, goal_xy, planner: str, margin: float = 0.0):
+def global_plan(grid, start_xy, goal_xy, planner, margin: float = 0.0):
     """The global plan of one scenario (NumPy, outside jit).
 
     Args:
         grid: the :class:`~jaxnav.grid.GridMap`.
         start_xy, goal_xy: world points [m].
-        planner: ``"traditional"``, ``"improved"`` or ``"none"`` (DWA straight toward
-            the goal).
-        margin: [m] line-of-sight clearance of the improved planner's key nodes.
+        planner: ``"traditional"``, ``"improved"``, ``"none"`` (DWA straight toward
+            the goal), or :class:`~jaxnav.astar.AStarOptions` (``None``: ``"none"``).
+        margin: [m] line-of-sight clearance of the key nodes (improved planners).
 
     Returns:
         ``(targets, plan)``: float ``[k, 2]`` local targets after the start (the
@@ -128,12 +128,14 @@ def global_plan(grid, start_xy, goal_xy, planner: str, margin: float = 0.0):
     from jaxnav import astar
 
     goal = np.asarray(goal_xy, dtype=np.float64).reshape(1, 2)
-    if planner == "none":
+    if planner is None or planner == "none":
         return goal, None
     if planner == "improved":
         options = astar.AStarOptions.improved(margin=margin)
-    else:
+    elif isinstance(planner, str):
         options = astar.planner_options(planner)
+    else:
+        options = replace(planner, margin=margin) if planner.key_nodes else planner
     result = astar.plan_xy(grid, start_xy, goal_xy, options)
     if not result.success or len(result.key_xy) < 2:
         return goal, result

@@ -19,7 +19,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import platform
 import statistics
 import sys
 import time
@@ -27,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from jaxnav import provenance
 from jaxnav.atomic import atomic_path
 
 __all__ = ["reproduce", "astar_tables", "random_study", "STUDY_WEIGHTS", "METHODS"]
@@ -262,21 +262,6 @@ def _figure_runs(out: Path, cfg, progress: bool) -> dict:
     return results
 
 
-def _versions() -> dict:
-    import jax
-
-    import jaxnav
-
-    return {
-        "jax": jax.__version__,
-        "numpy": np.__version__,
-        "jaxnav": jaxnav.__version__,
-        "python": platform.python_version(),
-        "platform": platform.platform(),
-        "backend": jax.default_backend(),
-    }
-
-
 def _md_table(rows: list[dict], fmt: str = ".3g") -> str:
     keys = list(rows[0])
     out = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
@@ -355,7 +340,7 @@ def reproduce(out_dir="reproduce_out", quick: bool = False, progress: bool = Tru
     rows, summary, info = study
     _write_text(out / "random_scenarios.csv", _csv(rows))
     _write_text(out / "random_summary.csv", _csv(summary))
-    versions = _versions()
+    versions = provenance.versions()
     settings["wall_s"] = time.perf_counter() - t0
     result = {"tables": tables, "figures": figs, "summary": summary, "info": info,
               "settings": settings, "versions": versions}  # fmt: skip

@@ -1,0 +1,199 @@
+"""Study files and resumable sweeps: validation, the crossed missions, agreement with
+single missions, resuming, refusing a different study, and the CLI."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from jaxnav import cli, mission, study, sweep
+from jaxnav.scenario import ScenarioError, parse_scenario
+
+# 12 x 18 room with a 2 x 4 block in the middle (as in test_mission)
+ROWS = (
+    ["@" * 18]
+    + ["@" + "." * 16 + "@"] * 3
+    + ["@.......@@.......@"] * 4
+    + ["@" + "." * 16 + "@"] * 3
+    + ["@" * 18]
+)
+ROOM = {
+    "map": {"rows": ROWS},
+    "start": {"x": 2.5, "y": 6.0},
+    "goal": {"x": 15.5, "y": 6.0},
+    "planner": {"max_time": 30.0},
+}
+STUDY = """
+[study]
+chunk = 8
+[suite]
+scenarios = ["room.toml"]
+[[planners]]
+kind = "traditional"
+[[planners]]
+name = "improved-lin2"
+kind = "improved"
+weight = "linear"
+lam = 2.0
+[weights]
+heading = [0.2, 0.4]
+clearance = [0.3, 0.5]
+smooth = [0.0, 0.2]
+"""
+
+
+def _toml_room() -> str:
+    rows = ",\n  ".join(f'"{r}"' for r in ROWS)
+    return (
+        f"[map]\nrows = [\n  {rows},\n]\n[start]\nx = 2.5\ny = 6.0\n"
+        "[goal]\nx = 15.5\ny = 6.0\n[planner]\nmax_time = 30.0\n"
+    )
+
+
+@pytest.fixture(scope="module")
+def study_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("study")
+    (d / "room.toml").write_text(_toml_room(), encoding="utf-8")
+    (d / "study.toml").write_text(STUDY, encoding="utf-8")
+    return d
+
+
+@pytest.fixture(scope="module")
+def first_run(study_dir):
+    st = study.load_study(study_dir / "study.toml")
+    return st, sweep.run_study(st, study_dir / "out", progress=False)
+
+
+def _parse(tmp_path, **sections):
+    (tmp_path / "room.toml").write_text(_toml_room(), encoding="utf-8")
+    data = {"suite": {"scenarios": ["room.toml"]}, **sections}
+    return study.parse_study(data, source="s.toml", base_dir=tmp_path)
+
+
+@pytest.mark.parametrize(
+    "sections, needle",
+    [
+        ({"weights": {"alpha": [1.0]}}, "weights.alpha = [1.0]: unknown key"),
+        ({"weights": {"smooth": [0.1, -1]}}, "weights.smooth[1] = -1"),
+        ({"weights": {"heading": []}}, "weights.heading = []"),
+        ({"weights": {"heading": ["x"]}}, "weights.heading[0] = 'x'"),
+        ({"study": {"chunk": 0}}, "study.chunk = 0"),
+        ({"study": {"chunk": 2.5}}, "study.chunk = 2.5"),
+        ({"planners": [{"kind": "dijkstra"}]}, "planners[0].kind = 'dijkstra'"),
+        ({"planners": [{"kind": "improved", "weight": "cubic"}]}, "planners[0].weight"),
+        ({"planners": [{"kind": "improved"}, {"kind": "improved"}]}, "used twice"),
+        ({"suite": {"scenarios": ["nope.toml"]}}, "suite.scenarios[0] = 'nope.toml'"),
+        ({"suite": {"random": {"seed": 1}}}, "suite.random.n is required"),
+        ({"suite": {}}, "needs scenarios"),
+    ],
+)
+def test_bad_study_names_file_key_and_value(tmp_path, sections, needle):
+    with pytest.raises(ScenarioError) as err:
+        _parse(tmp_path, **sections)
+    assert str(err.value).startswith("s.toml: ")
+    assert needle in str(err.value)
+
+
+def test_study_crosses_weights_with_paper_defaults_and_lists_missions(first_run):
+    st, _ = first_run
+    assert len(st.weights) == 8  # 2 x 1 x 2 x 2, velocity from the paper preset
+    assert all(w[1] == pytest.approx(0.1) for w in st.weights)
+    rows, specs, cmaps, cfg = sweep.missions(st)
+    assert len(rows) == 1 * 2 * 8 and len(specs) == 2 and len(cmaps) == 1
+    assert [r["mission"] for r in rows] == list(range(16))
+    assert [r["planner"] for r in rows] == ["traditional"] * 8 + ["improved-lin2"] * 8
+    assert cfg.max_steps == 300  # max_time 30 s / dt 0.1 s
+
+
+def test_sweep_rows_equal_single_missions(first_run):
+    st, res = first_run
+    table = res.table
+    assert list(table.columns) == list(sweep.RESULT_COLUMNS)
+    assert len(table) == 16 and res.n_resumed == 0
+    for k in (0, 5):  # traditional planner rows: the same mission run on its own
+        row = table.iloc[k]
+        weights = {f: float(row[f]) for f in ("heading", "velocity", "clearance")}
+        weights["smooth"] = float(row["smooth"])
+        scen = parse_scenario(
+            {**ROOM, "weights": weights, "planner": {**ROOM["planner"],
+             "global": "traditional"}}, "room"
+        )  # fmt: skip
+        single = mission.simulate(scen)
+        assert row["reason"] == single.reason
+        np.testing.assert_allclose(row["time_s"], float(single.metrics.time_s))
+        np.testing.assert_allclose(
+            row["path_length"], float(single.metrics.path_length), rtol=1e-5
+        )
+    # the improved-lin2 variant planned with w(K) = 1 + 2K: a different plan
+    lin = table[table["planner"] == "improved-lin2"]
+    trad = table[table["planner"] == "traditional"]
+    assert lin["plan_length"].iloc[0] != trad["plan_length"].iloc[0]
+    summary = pd.read_csv(res.out_dir / "summary.csv")
+    assert len(summary) == 16 and set(summary["n"]) == {1}
+
+
+def test_resume_recomputes_only_the_missing_chunk_and_gives_the_same_table(
+    first_run, study_dir, monkeypatch
+):
+    st, res = first_run
+    (res.out_dir / "parts" / "part-00001.parquet").unlink()
+    (res.out_dir / "results.parquet").unlink()
+    calls = []
+    original = sweep._run_chunk
+    monkeypatch.setattr(sweep, "_run_chunk", lambda *a: calls.append(1) or original(*a))
+    again = sweep.run_study(study.load_study(study_dir / "study.toml"), res.out_dir,
+                            progress=False)  # fmt: skip
+    assert len(calls) == 1 and again.n_resumed == 1
+    pd.testing.assert_frame_equal(again.table, res.table)
+    pd.testing.assert_frame_equal(pd.read_parquet(res.out_dir / "results.parquet"),
+                                  res.table)  # fmt: skip
+
+
+def test_interrupted_sweep_keeps_finished_chunks_and_resumes(
+    first_run, study_dir, tmp_path, monkeypatch
+):
+    st, res = first_run
+    original = sweep._run_chunk
+    calls = []
+
+    def fail_second(*a):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return original(*a)
+
+    monkeypatch.setattr(sweep, "_run_chunk", fail_second)
+    with pytest.raises(KeyboardInterrupt):
+        sweep.run_study(st, tmp_path / "out", progress=False)
+    files = sorted(p.name for p in (tmp_path / "out").rglob("*") if p.is_file())
+    assert files == ["part-00000.parquet", "study.json"]  # no temporaries, no table
+    monkeypatch.setattr(sweep, "_run_chunk", original)
+    done = sweep.run_study(st, tmp_path / "out", progress=False)
+    assert done.n_resumed == 1
+    pd.testing.assert_frame_equal(done.table, res.table)  # same inputs, same rows
+
+
+def test_a_different_study_in_the_same_folder_is_refused(first_run):
+    st, res = first_run
+    other = dataclasses.replace(st, weights=st.weights[:4])
+    with pytest.raises(ScenarioError, match="study.json: fingerprint"):
+        sweep.run_study(other, res.out_dir, progress=False)
+
+
+def test_cli_sweep_runs_and_reports_bad_input_in_one_line(
+    first_run, study_dir, tmp_path, capsys
+):
+    _, res = first_run
+    assert cli.main(["sweep", str(study_dir / "study.toml"), "--out",
+                     str(res.out_dir), "--no-progress"]) == 0  # fmt: skip
+    out = capsys.readouterr().out
+    assert "16 missions in 2 chunks (2 resumed)" in out
+    (tmp_path / "room.toml").write_text(_toml_room(), encoding="utf-8")
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[suite]\nscenarios = ["room.toml"]\n[weights]\nphi = 1\n')
+    assert cli.main(["sweep", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "weights.phi" in err[0]
