@@ -1,8 +1,9 @@
 """jaxnav: improved A* + DWA fusion planner for batched parameter studies.
 
 The global side (``grid``, ``mapio``, ``astar``, ``keynodes``) is NumPy only; the local
-side (``dynamics``, ``dwa``, ``costs``, ``mission``, ``batch``) is JAX; ``study`` and
-``sweep`` run weight / planner studies over scenario suites.
+side (``dynamics``, ``dwa``, ``costs``, ``mission``, ``batch``, ``tune``) is JAX;
+``study`` and ``sweep`` run weight / planner studies over scenario suites, ``tune``
+tunes the weights by gradient (optax).
 Public names are re-exported here and imported lazily, so ``import jaxnav`` and the
 NumPy planner stay free of jax until a JAX name is used. The main job is reached as a
 module: ``from jaxnav.reproduce import reproduce``.
@@ -85,6 +86,9 @@ _EXPORTS: dict[str, str] = {
     "parse_study": "study",
     "Study": "study",
     "run_study": "sweep",
+    # gradient tuning
+    "fit": "tune",
+    "Episode": "tune",
 }
 
 __all__ = sorted(_EXPORTS) + ["__version__"]

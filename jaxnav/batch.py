@@ -256,3 +256,36 @@ def simulate_flat(specs, cmap, weights, cfg, per_robot_map=False, chunk=100):
 
 
 __all__ += ["stack_clearance_maps", "simulate_missions", "simulate_flat"]
+
+
+# ------------------------------------------------------------ gradient tuning
+
+
+def _surrogate_one(weights, episode, cmap, robot, surrogate, cfg):
+    from jaxnav import tune
+
+    return tune.episode_loss(weights, episode, cmap, robot, surrogate, cfg)
+
+
+def surrogate_losses(weights, episodes, cmap, robot, surrogate, cfg):
+    """:func:`jaxnav.tune.episode_loss` for a batch of episodes (not jitted: it is
+    traced inside :func:`jaxnav.tune.update`).
+
+    Args:
+        weights: one weight setting (scalar leaves).
+        episodes: :class:`jaxnav.tune.Episode` with leading ``B``.
+        cmap: shared, or stacked per episode (``cfg.per_episode_map``).
+        robot, surrogate: shared.
+        cfg: static :class:`jaxnav.tune.TuneConfig`.
+
+    Returns:
+        f32[B] losses.
+    """
+    one = functools.partial(_surrogate_one, cfg=cfg)
+    map_axis = 0 if cfg.per_episode_map else None
+    return jax.vmap(one, in_axes=(None, 0, map_axis, None, None))(
+        weights, episodes, cmap, robot, surrogate
+    )
+
+
+__all__ += ["surrogate_losses"]

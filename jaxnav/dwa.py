@@ -52,8 +52,10 @@ place that applies vmap.
 
 from __future__ import annotations
 
+import functools
 from typing import Any, NamedTuple
 
+import jax
 import jax.numpy as jnp
 from jax import lax
 
@@ -338,6 +340,32 @@ def clearance_along(traj, cmap, obstacles: Obstacles, robot, cfg):
     return jnp.min(g, axis=1) - robot.radius
 
 
+@functools.partial(jax.custom_jvp, nondiff_argnums=(1,))
+def _row_minima(parts, axes):
+    """``tuple(min(p, axes) for p in parts)`` as one variadic reduction (one pass
+    over the points for all parts). JAX cannot differentiate a variadic reduce, so
+    the JVP is given: each minimum's tangent is the mean tangent over the positions
+    that attain it (as for ``jnp.min``)."""
+    return lax.reduce(
+        parts,
+        tuple(jnp.float32(_FAR * _FAR) for _ in parts),
+        lambda a, b: tuple(jnp.minimum(p, q) for p, q in zip(a, b, strict=True)),
+        axes,
+    )
+
+
+@_row_minima.defjvp
+def _row_minima_jvp(axes, primals, tangents):
+    (parts,), (dparts,) = primals, tangents
+    mins = _row_minima(parts, axes)
+    out = []
+    for p, t, m in zip(parts, dparts, mins, strict=True):
+        at = p == jnp.expand_dims(m, axes)
+        n = jnp.sum(at, axis=axes)
+        out.append(jnp.sum(jnp.where(at, t, 0.0), axis=axes) / jnp.maximum(n, 1))
+    return mins, tuple(out)
+
+
 def _arc_minima(state, vels, off, target, cmap, obstacles: Obstacles, robot, cfg):
     """One variadic reduction over the ``M`` arc points of every sample (``off`` from
     :func:`_arc_offsets`, the ``[n_q, 8]`` point grid; points past ``M`` are masked).
@@ -383,12 +411,7 @@ def _arc_minima(state, vels, off, target, cmap, obstacles: Obstacles, robot, cfg
         parts.append(jnp.where(h, d2, far2))
     parts.append(jnp.where(h, (x - target[0]) ** 2 + (y - target[1]) ** 2, far2))
     parts.append(jnp.where(hit & (k <= n_points), k, n_points + 1.0))
-    mins = lax.reduce(
-        tuple(parts),
-        tuple(jnp.float32(_FAR * _FAR) for _ in parts),
-        lambda a, b: tuple(jnp.minimum(p, q) for p, q in zip(a, b, strict=True)),
-        (1, 2),
-    )
+    mins = _row_minima(tuple(parts), (1, 2))
     g = mins[0]
     for j in range(obstacles.xy.shape[0]):
         d_j = jnp.sqrt(mins[1 + j]) - obstacles.radius[j]

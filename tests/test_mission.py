@@ -5,18 +5,12 @@ from __future__ import annotations
 import jax
 import numpy as np
 import pytest
+from helpers import ROOM_ROWS
 
 from jaxnav import batch, dwa, mission
 from jaxnav.scenario import parse_scenario
 
-# 12 x 18 room with a 2 x 4 block in the middle: the A* path bends around it
-ROWS = (
-    ["@" * 18]
-    + ["@" + "." * 16 + "@"] * 3
-    + ["@.......@@.......@"] * 4
-    + ["@" + "." * 16 + "@"] * 3
-    + ["@" * 18]
-)
+ROWS = ROOM_ROWS  # the 12 x 18 room of tests/helpers.py
 # the paper's weights (phi = 0.2)
 WEIGHTS = {"heading": 0.4, "velocity": 0.1, "clearance": 0.5, "smooth": 0.2}
 # on the path just past the block (the robot passes at y ~ 8.3), pops up 3 m ahead

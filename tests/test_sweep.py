@@ -8,18 +8,12 @@ import dataclasses
 import numpy as np
 import pandas as pd
 import pytest
+from helpers import ROOM_ROWS
 
 from jaxnav import cli, mission, study, sweep
 from jaxnav.scenario import ScenarioError, parse_scenario
 
-# 12 x 18 room with a 2 x 4 block in the middle (as in test_mission)
-ROWS = (
-    ["@" * 18]
-    + ["@" + "." * 16 + "@"] * 3
-    + ["@.......@@.......@"] * 4
-    + ["@" + "." * 16 + "@"] * 3
-    + ["@" * 18]
-)
+ROWS = ROOM_ROWS  # the 12 x 18 room of tests/helpers.py
 ROOM = {
     "map": {"rows": ROWS},
     "start": {"x": 2.5, "y": 6.0},
