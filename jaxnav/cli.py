@@ -254,14 +254,23 @@ def _add_reproduce(subparsers) -> None:
         "--quick", action="store_true", help="reduced setting for a smoke test"
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument(
+        "--fresh",
+        action="store_true",
+        help="recompute every stage (default: reuse the stages saved in --out)",
+    )
 
 
 def _cmd_reproduce(args) -> int:
     from jaxnav import reproduce
 
-    res = reproduce.reproduce(args.out, quick=args.quick, progress=not args.no_progress)
+    res = reproduce.reproduce(
+        args.out, quick=args.quick, progress=not args.no_progress, fresh=args.fresh
+    )
+    reused = res["settings"]["resumed_stages"]
     print(f"wrote {len(res['files'])} files to {args.out}/ (report: "
-          f"{os.path.join(args.out, 'report.md')})")  # fmt: skip
+          f"{os.path.join(args.out, 'report.md')})"
+          + (f"; reused stages: {', '.join(reused)}" if reused else ""))  # fmt: skip
     return 0
 
 

@@ -6,6 +6,14 @@ vs improved A* on the built-in 15x15, 30x30, 45x45 maps), ``fig7.png`` ...
 ``random_summary.csv``, ``results.json`` and ``report.md``. All writes are atomic
 (temporary file, then ``os.replace``). Progress goes to stderr through tqdm.
 
+Resuming: each of the three stages (A* tables, figure runs, random study) saves its
+result in ``stages/<name>.json`` with a fingerprint of its settings and the
+jax/numpy/jaxnav versions; a rerun into the same folder reuses every stage whose
+fingerprint matches (and whose files are still there) and recomputes the rest, so an
+interrupted run loses at most the stage in flight. ``fresh=True`` (``jaxnav
+reproduce --fresh``) recomputes everything; use it after editing jaxnav's code (the
+fingerprint sees the version number, not the source).
+
 The statistical study (:func:`random_study`): seeded 30x30 random maps, random start
 and goal, 4 pop-up discs (half of them moving) placed on or near the improved A*
 path; three methods on the same scenarios: traditional A* + traditional DWA
@@ -311,7 +319,34 @@ def _report(tables, figs, study, versions, settings) -> str:
     ]) + "\n"  # fmt: skip
 
 
-def reproduce(out_dir="reproduce_out", quick: bool = False, progress: bool = True):
+_STAGE_VERSIONS = ("jax", "numpy", "jaxnav")
+
+
+def _stage(out: Path, name: str, key: dict, compute, needs=(), fresh=False):
+    """``(result, reused)``: a stage's result, reused from ``out/stages/<name>.json``
+    when it was computed with the same ``key`` and versions and the files ``needs``
+    still exist; else computed and saved (JSON: tuples come back as lists)."""
+    env = provenance.versions()
+    fp = provenance.fingerprint(
+        {"key": key, "versions": {k: env[k] for k in _STAGE_VERSIONS}}
+    )
+    path = out / "stages" / f"{name}.json"
+    if not fresh and path.is_file() and all((out / f).is_file() for f in needs):
+        try:
+            saved = json.loads(path.read_text(encoding="utf-8"))
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            saved = {}
+        if saved.get("fingerprint") == fp:
+            return saved["result"], True
+    result = compute()
+    record = {"fingerprint": fp, "key": key, "result": result}
+    _write_text(path, json.dumps(record, default=float))
+    return json.loads(json.dumps(result, default=float)), False
+
+
+def reproduce(
+    out_dir="reproduce_out", quick: bool = False, progress: bool = True, fresh=False
+):
     """Run the main job and write every output (see the module docstring).
 
     Args:
@@ -319,9 +354,11 @@ def reproduce(out_dir="reproduce_out", quick: bool = False, progress: bool = Tru
         quick: reduced setting for tests (3 A* repeats, 6 random scenarios, shorter
             missions); the figures still come from the full built-in scenarios.
         progress: tqdm progress bars on stderr.
+        fresh: recompute every stage even if ``out_dir/stages`` holds it.
 
     Returns:
-        A dict with ``tables``, ``figures``, ``summary``, ``info``, ``files``.
+        A dict with ``tables``, ``figures``, ``summary``, ``info``, ``files`` and
+        ``settings["resumed_stages"]``.
     """
     from jaxnav import mission
 
@@ -331,12 +368,25 @@ def reproduce(out_dir="reproduce_out", quick: bool = False, progress: bool = Tru
     settings = {"quick": quick, "a_star_repeats": 3 if quick else 20,
                 "n_random": 6 if quick else 200,
                 "random_max_steps": 300 if quick else 1200}  # fmt: skip
-    tables = astar_tables(settings["a_star_repeats"])
+    resumed = []
+    reps = settings["a_star_repeats"]
+    tables, hit = _stage(out, "tables", {"repeats": reps},
+                         lambda: astar_tables(reps), fresh=fresh)  # fmt: skip
+    resumed += ["tables"] * hit
     _write_text(out / "tables.csv", _csv(tables))
     cfg = mission.MissionConfig(max_steps=1200, max_key_nodes=64)
-    figs = _figure_runs(out, cfg, progress)
-    study = random_study(settings["n_random"], 0, settings["random_max_steps"],
-                         progress)  # fmt: skip
+    figure_files = ("fig7.png", "fig8.png", "fig9.png", "fig10.png", "fig10.gif")
+    figs, hit = _stage(out, "figures", {"max_steps": cfg.max_steps},
+                       lambda: _figure_runs(out, cfg, progress), figure_files,
+                       fresh)  # fmt: skip
+    resumed += ["figures"] * hit
+    n, steps = settings["n_random"], settings["random_max_steps"]
+    key = {"n": n, "seed": 0, "max_steps": steps, "density": DENSITY,
+           "placement": "passable"}  # fmt: skip
+    study, hit = _stage(out, "random", key, lambda: random_study(n, 0, steps, progress),
+                        fresh=fresh)  # fmt: skip
+    resumed += ["random"] * hit
+    settings["resumed_stages"] = resumed
     rows, summary, info = study
     _write_text(out / "random_scenarios.csv", _csv(rows))
     _write_text(out / "random_summary.csv", _csv(summary))

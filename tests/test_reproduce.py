@@ -6,6 +6,7 @@ import csv
 import json
 
 import numpy as np
+import pytest
 
 from jaxnav import randomstudy
 from jaxnav.reproduce import METHODS, reproduce
@@ -15,15 +16,24 @@ def _rows(folder, name):
     return csv.DictReader((folder / f"{name}.csv").read_text().splitlines())
 
 
-def test_reproduce_quick_writes_all_files(tmp_path):
-    result = reproduce(tmp_path, quick=True, progress=False)
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    """One reduced run shared by the tests (the resume test reruns into it and
+    leaves it complete)."""
+    folder = tmp_path_factory.mktemp("reproduce")
+    return folder, reproduce(folder, quick=True, progress=False)
+
+
+def test_reproduce_quick_writes_all_files(quick_run):
+    tmp_path, result = quick_run
     expected = {"tables.csv", "fig7.png", "fig8.png", "fig9.png", "fig10.png",
                 "fig10.gif", "random_scenarios.csv", "random_summary.csv",
                 "results.json", "report.md"}  # fmt: skip
     assert expected <= set(result["files"])
     for name in expected:
         assert (tmp_path / name).stat().st_size > 0
-    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temps
+    temps = [p for p in tmp_path.rglob("*") if p.name.startswith(".")]
+    assert not temps  # no temporaries left behind
     assert (tmp_path / "fig10.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
     tables = list(_rows(tmp_path, "tables"))
     assert {r["table"] for r in tables} == {"I", "II", "III"}
@@ -43,6 +53,42 @@ def test_reproduce_quick_writes_all_files(tmp_path):
     # Fig. 8: the traditional DWA is trapped by the cup, the fusion goes around it
     assert result["figures"]["fig8_improved"]["success"]
     assert not result["figures"]["fig8_traditional"]["success"]
+
+
+def test_reproduce_resumes_finished_stages_and_recomputes_a_lost_one(
+    quick_run, monkeypatch
+):
+    from jaxnav import reproduce as rep
+
+    tmp_path, first = quick_run
+    assert first["settings"]["resumed_stages"] == []
+    saved = json.loads((tmp_path / "results.json").read_text())
+    (tmp_path / "fig9.png").unlink()  # a lost output: the figure stage reruns
+    calls = []
+
+    def must_not_run(*a, **k):
+        raise AssertionError("a finished stage was recomputed")
+
+    monkeypatch.setattr(rep, "astar_tables", must_not_run)
+    monkeypatch.setattr(rep, "random_study", must_not_run)
+    original = rep._figure_runs
+    monkeypatch.setattr(rep, "_figure_runs",
+                        lambda *a: calls.append(1) or original(*a))  # fmt: skip
+    again = rep.reproduce(tmp_path, quick=True, progress=False)
+    assert again["settings"]["resumed_stages"] == ["tables", "random"]
+    assert len(calls) == 1 and (tmp_path / "fig9.png").is_file()
+    resaved = json.loads((tmp_path / "results.json").read_text())
+    for k in ("tables", "summary", "info"):
+        assert resaved[k] == saved[k]
+
+    def untimed(figs):  # the planner's wall time is the one thing that may differ
+        out = {}
+        for k, v in figs.items():
+            plan = v.get("plan")
+            out[k] = {**v, "plan": {**plan, "time_s": None} if plan else plan}
+        return out
+
+    assert untimed(resaved["figures"]) == untimed(saved["figures"])  # same missions
 
 
 def _corridor_grid(width_rows: int):
