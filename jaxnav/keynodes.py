@@ -91,6 +91,7 @@ def polyline_length(points) -> float:
 _WITNESS_REACH = 3.0  # [cells] sampled from each end by the line-of-sight pre-filter
 _WITNESS_S = np.arange(0.5, _WITNESS_REACH + 0.25, 0.5)[None, :]  # [1, n_s] [cells]
 _WITNESS_T = np.linspace(0.0, 1.0, 18)[None, 1:-1]  # [1, 16] evenly along the segment
+_NEAR_S = _WITNESS_S[:, :3]  # [1, 3] the first pass: 0.5, 1, 1.5 cells from the start
 
 
 class _Blocked:
@@ -183,6 +184,8 @@ def los_prune(occupied, cells) -> np.ndarray:
     while i < n - 1:
         nxt = i + 1
         cand = np.arange(n - 1, i + 1, -1)  # farthest first
+        if len(cand):  # first the 3 half-cell samples next to Q_i, then all of them
+            cand = cand[~_witness_blocked(occ, centres[i], centres[cand], _NEAR_S)]
         if len(cand):
             cand = cand[~_witness_blocked(occ, centres[i], centres[cand])]
         for j in cand.tolist():
@@ -194,16 +197,21 @@ def los_prune(occupied, cells) -> np.ndarray:
     return cells[keep]
 
 
-def _witness_blocked(occ: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
+def _witness_blocked(occ: np.ndarray, p0: np.ndarray, p1: np.ndarray,
+                     near=None) -> np.ndarray:  # fmt: skip
     """Cheap sound rejection: bool ``[m]``, True where a sample point of segment
     p0 -> p1[j] (every half cell up to ``_WITNESS_REACH`` from either end, and 16
-    evenly spread ones) lies in a blocked cell, which proves the segment blocked.
-    False proves nothing."""
+    evenly spread ones; or, with ``near``, only the points at those distances from
+    p0) lies in a blocked cell, which proves the segment blocked. False proves
+    nothing."""
     d = p1 - p0  # [m, 2]
     length = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])[:, None]  # [m, 1]
-    t = np.minimum(_WITNESS_S / length, 1.0)  # [m, n_s]
-    spread = np.broadcast_to(_WITNESS_T, (len(d), _WITNESS_T.shape[1]))
-    t = np.concatenate([t, 1.0 - t, spread], axis=1)  # near p0, near p1, spread
+    if near is not None:
+        t = np.minimum(near / length, 1.0)
+    else:
+        t = np.minimum(_WITNESS_S / length, 1.0)  # [m, n_s]
+        spread = np.broadcast_to(_WITNESS_T, (len(d), _WITNESS_T.shape[1]))
+        t = np.concatenate([t, 1.0 - t, spread], axis=1)  # near p0, near p1, spread
     r = (p0[1] + t * d[:, 1:]).astype(np.int64)  # coordinates >= 0: trunc = floor
     c = (p0[0] + t * d[:, :1]).astype(np.int64)
     return occ[r, c].any(axis=1)
