@@ -122,6 +122,15 @@ def select_controls_flat(
 # (appended by the mission helper; the DWA entry points above are unchanged)
 
 
+def stack_pytrees(items):
+    """Stack same-structure pytrees (e.g. :class:`jaxnav.mission.MissionSpec` or
+    :class:`~jaxnav.types.Weights`) along a new leading axis: NumPy leaves ``[n, ...]``.
+    """
+    import numpy as np
+
+    return jax.tree.map(lambda *leaves: np.stack(leaves), *items)
+
+
 def stack_clearance_maps(cmaps, shape=None) -> ClearanceMap:
     """Stack clearance maps of different sizes into one batched :class:`ClearanceMap`.
 
@@ -255,7 +264,12 @@ def simulate_flat(specs, cmap, weights, cfg, per_robot_map=False, chunk=100):
     return met, traj, min(steps_run, cfg.max_steps)
 
 
-__all__ += ["stack_clearance_maps", "simulate_missions", "simulate_flat"]
+__all__ += [
+    "stack_pytrees",
+    "stack_clearance_maps",
+    "simulate_missions",
+    "simulate_flat",
+]
 
 
 # ------------------------------------------------------------ gradient tuning

@@ -104,7 +104,6 @@ def random_study(n: int = 200, seed: int = 0, max_steps: int = 1200, progress=Tr
         cut every route, and for collisions what was hit), one per method, and the
         settings used.
     """
-    import jax
     from tqdm import tqdm
 
     from jaxnav import batch, dwa, mission, presets, randomstudy
@@ -141,12 +140,10 @@ def random_study(n: int = 200, seed: int = 0, max_steps: int = 1200, progress=Tr
                          "blocked": cut})
         bar.update(1)
     bar.close()
-    def stack(xs):
-        return jax.tree.map(lambda *v: np.stack(v), *xs)
-
     t0 = time.perf_counter()
     met, traj, steps_run = batch.simulate_flat(
-        stack(specs), batch.stack_clearance_maps(cmaps), stack(weights), cfg,
+        batch.stack_pytrees(specs), batch.stack_clearance_maps(cmaps),
+        batch.stack_pytrees(weights), cfg,
         per_robot_map=True, chunk=150,
     )  # fmt: skip
     wall = time.perf_counter() - t0

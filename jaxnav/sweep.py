@@ -221,7 +221,6 @@ def missions(study):
 
 
 def _run_chunk(rows, specs, cmaps, shape, cfg, chunk: int) -> list[dict]:
-    import jax
 
     from jaxnav import batch, mission
     from jaxnav.types import Weights
@@ -230,7 +229,6 @@ def _run_chunk(rows, specs, cmaps, shape, cfg, chunk: int) -> list[dict]:
     cases = [r["case_index"] for r in rows]
     cases += [cases[-1]] * (chunk - len(rows))
     pad = rows + [rows[-1]] * (chunk - len(rows))
-    stack = lambda xs: jax.tree.map(lambda *v: np.stack(v), *xs)  # noqa: E731
     weights = Weights(
         *(
             np.float32([r[f] for r in pad])
@@ -239,7 +237,7 @@ def _run_chunk(rows, specs, cmaps, shape, cfg, chunk: int) -> list[dict]:
     )
     cm = batch.stack_clearance_maps([cmaps[c] for c in cases], shape)
     met, _, _ = batch.simulate_flat(
-        stack([specs[i] for i in idx]),
+        batch.stack_pytrees([specs[i] for i in idx]),
         cm,
         weights,
         cfg,

@@ -52,6 +52,7 @@ __all__ = [
     "to_raw",
     "from_raw",
     "update",
+    "evaluate",
     "fit",
 ]
 
@@ -210,7 +211,8 @@ def update(raw, opt_state, episodes, cmap, robot, surrogate, optimizer, cfg):
 @functools.partial(
     jax.jit, static_argnames="cfg", compiler_options=dwa.COMPILER_OPTIONS
 )
-def _loss_jit(raw, episodes, cmap, robot, surrogate, cfg):
+def evaluate(raw, episodes, cmap, robot, surrogate, cfg):
+    """:func:`loss`, jitted (one compile per ``cfg`` and shapes)."""
     return loss(raw, episodes, cmap, robot, surrogate, cfg)
 
 
@@ -251,6 +253,6 @@ def fit(
             raw, opt_state, episodes, cmap, robot, surrogate, optimizer, cfg
         )
         history.append(float(value))
-    history.append(float(_loss_jit(raw, episodes, cmap, robot, surrogate, cfg)))
+    history.append(float(evaluate(raw, episodes, cmap, robot, surrogate, cfg)))
     final = Weights(*(np.float32(w) for w in from_raw(raw)))
     return TuneResult(final, np.asarray(history, np.float32), raw)

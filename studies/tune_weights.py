@@ -20,7 +20,6 @@ import json
 import time
 from pathlib import Path
 
-import jax
 import numpy as np
 import optax
 
@@ -76,11 +75,10 @@ def _missions(scenarios, weights_list, max_steps: int):
             cmaps.append(cm)
             ws.append(w)
             tags.append((seed, name))
-    stack = lambda xs: jax.tree.map(lambda *v: np.stack(v), *xs)  # noqa: E731
     met, _, _ = batch.simulate_flat(
-        stack(specs),
+        batch.stack_pytrees(specs),
         batch.stack_clearance_maps(cmaps),
-        stack(ws),
+        batch.stack_pytrees(ws),
         cfg,
         per_robot_map=True,
         chunk=200,

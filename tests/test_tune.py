@@ -53,7 +53,7 @@ def _grad(raw, episodes, cmap, robot, surrogate):
 
 
 def _loss(raw, episodes, cmap, robot, surrogate):
-    return float(tune._loss_jit(raw, episodes, cmap, robot, surrogate, CFG))
+    return float(tune.evaluate(raw, episodes, cmap, robot, surrogate, CFG))
 
 
 def test_soft_command_becomes_the_dwa_choice_as_the_temperature_falls(room):
