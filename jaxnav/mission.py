@@ -54,6 +54,7 @@ from jaxnav.missionspec import (
     make_obstacles,
     make_params,
     make_spec,
+    scenario_params,
     scenario_spec,
 )
 from jaxnav.types import ClearanceMap, KeyNodes, Obstacles, State, Weights
@@ -75,6 +76,7 @@ __all__ = [
     "make_obstacles",
     "make_params",
     "make_spec",
+    "scenario_params",
     "scenario_spec",
     "config_for",
     "MissionResult",

@@ -33,6 +33,7 @@ __all__ = [
     "make_obstacles",
     "make_params",
     "make_spec",
+    "scenario_params",
     "scenario_spec",
     "config_for",
     "MissionResult",
@@ -209,6 +210,18 @@ def make_spec(start, goal, targets, obstacles, robot, params, cfg) -> MissionSpe
     )
 
 
+def scenario_params(scenario) -> MissionParams:
+    """The :class:`MissionParams` of a :class:`~jaxnav.scenario.Scenario`."""
+    return make_params(
+        scenario.switch_radius,
+        scenario.goal_tolerance,
+        scenario.sensor_range,
+        scenario.max_time,
+        scenario.stuck_time,
+        scenario.stuck_progress,
+    )
+
+
 def scenario_spec(scenario, cfg: MissionConfig):
     """``(MissionSpec, PlanResult | None, targets)`` of a :class:`Scenario`."""
     robot = scenario.robot
@@ -219,14 +232,7 @@ def scenario_spec(scenario, cfg: MissionConfig):
         scenario.planner,
         margin=float(robot.radius),
     )
-    params = make_params(
-        scenario.switch_radius,
-        scenario.goal_tolerance,
-        scenario.sensor_range,
-        scenario.max_time,
-        scenario.stuck_time,
-        scenario.stuck_progress,
-    )
+    params = scenario_params(scenario)
     spec = make_spec(
         scenario.start, scenario.goal, targets, scenario.obstacles, robot, params, cfg
     )

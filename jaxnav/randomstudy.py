@@ -31,7 +31,14 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
-__all__ = ["DISC_RADIUS", "TRIGGER", "study_scenario", "blocked", "collision_kind"]
+__all__ = [
+    "DISC_RADIUS",
+    "TRIGGER",
+    "study_scenario",
+    "study_scenarios",
+    "blocked",
+    "collision_kind",
+]
 
 DISC_RADIUS = 0.3  # [m]
 TRIGGER = 3.0  # [m] robot-to-spawn distance at which a disc appears
@@ -147,6 +154,19 @@ def study_scenario(seed, size=30, density=0.1, n_obstacles=4, placement="passabl
     return grid, start, goal, obstacles
 
 
+def study_scenarios(n: int, first_seed: int = 0, **kwargs):
+    """The first ``n`` seeds from ``first_seed`` on that give a scenario: yields
+    ``(seed, grid, start, goal, obstacles)`` (``kwargs`` go to :func:`study_scenario`;
+    seeds that give ``None`` are skipped)."""
+    seed, found = first_seed, 0
+    while found < n:
+        sc = study_scenario(seed, **kwargs)
+        if sc is not None:
+            yield (seed, *sc)
+            found += 1
+        seed += 1
+
+
 def _disc(rng, x, y, obstacle_spec):
     speed = rng.uniform(0.1, 0.2) if rng.random() < 0.5 else 0.0
     ang = rng.uniform(-np.pi, np.pi)
@@ -181,4 +201,4 @@ def collision_kind(grid, obstacles, t_on, pose_v, t, robot_radius) -> dict:
             moving = o.vx != 0.0 or o.vy != 0.0
             best, hit, age = gap, "moving disc" if moving else "resting disc", t - ton
     return {"hit": hit, "robot_at_rest": bool(abs(pose_v[3]) < 0.05),
-            "disc_age_s": float(age)}
+            "disc_age_s": float(age)}  # fmt: skip

@@ -117,17 +117,15 @@ def random_study(n: int = 200, seed: int = 0, max_steps: int = 1200, progress=Tr
     bar = tqdm(total=n, desc="random scenarios", disable=not progress, file=sys.stderr)
     density = DENSITY if density is None else density
     need = float(robot.radius + robot.safety)
-    i = 0
     scen = {}
-    while len(meta) < 3 * n:
-        sc = randomstudy.study_scenario(seed + i, density=density, placement=placement)
-        i += 1
-        if sc is None:
-            continue
-        grid, start, goal, obs = sc
+    last = seed - 1
+    for s, grid, start, goal, obs in randomstudy.study_scenarios(
+        n, seed, density=density, placement=placement
+    ):
+        last = s
         discs = [(o.x, o.y, o.radius) for o in obs]
         cut = randomstudy.blocked(grid, start[:2], goal, discs, need)
-        scen[seed + i - 1] = (grid, obs)
+        scen[s] = (grid, obs)
         cm = dwa.make_clearance_map(grid)
         for m, (planner, use_phi) in enumerate(_METHOD_SETUP):
             targets, plan = mission.global_plan(grid, start[:2], goal, planner, 0.2)
@@ -135,7 +133,7 @@ def random_study(n: int = 200, seed: int = 0, max_steps: int = 1200, progress=Tr
             specs.append(spec)
             cmaps.append(cm)
             weights.append(Weights(*np.float32([a, b, c, phi * use_phi])))
-            meta.append({"seed": seed + i - 1, "method": METHODS[m],
+            meta.append({"seed": s, "method": METHODS[m],
                          "plan_length": plan.length, "plan_turns": plan.turns,
                          "blocked": cut})
         bar.update(1)
@@ -194,7 +192,7 @@ def random_study(n: int = 200, seed: int = 0, max_steps: int = 1200, progress=Tr
             "time_s_success": mean(succ, "time_s"),
             "path_length_success": mean(succ, "path_length"),
         })  # fmt: skip
-    info = {"n_scenarios": n, "first_seed": seed, "seeds_tried": i,
+    info = {"n_scenarios": n, "first_seed": seed, "seeds_tried": last - seed + 1,
             "max_steps": max_steps, "dt": cfg.dwa.dt, "weights": STUDY_WEIGHTS,
             "density": density, "placement": placement,
             "missions": len(rows), "scan_steps_run": steps_run,

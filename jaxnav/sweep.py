@@ -99,14 +99,7 @@ def _cases(study) -> list[_Case]:
 
     out = []
     for ref, sc in zip(study.scenario_refs, study.scenarios, strict=True):
-        params = mission.make_params(
-            sc.switch_radius,
-            sc.goal_tolerance,
-            sc.sensor_range,
-            sc.max_time,
-            sc.stuck_time,
-            sc.stuck_progress,
-        )
+        params = mission.scenario_params(sc)
         out.append(
             _Case(
                 Path(ref).stem,
@@ -125,27 +118,23 @@ def _cases(study) -> list[_Case]:
         r = study.random
         robot = presets.paper_robot()
         params = mission.make_params(max_time=r.max_time)
-        seed, found = r.seed, 0
-        while found < r.n:
-            sc = randomstudy.study_scenario(seed, density=r.density)
-            if sc is not None:
-                grid, start, goal, obs = sc
-                out.append(
-                    _Case(
-                        f"random-{seed}",
-                        f"randomstudy(seed={seed}, density={r.density})",
-                        grid,
-                        tuple(start),
-                        tuple(goal),
-                        tuple(obs),
-                        robot,
-                        params,
-                        "improved",
-                        r.max_time,
-                    )
+        for seed, grid, start, goal, obs in randomstudy.study_scenarios(
+            r.n, r.seed, density=r.density
+        ):
+            out.append(
+                _Case(
+                    f"random-{seed}",
+                    f"randomstudy(seed={seed}, density={r.density})",
+                    grid,
+                    tuple(start),
+                    tuple(goal),
+                    tuple(obs),
+                    robot,
+                    params,
+                    "improved",
+                    r.max_time,
                 )
-                found += 1
-            seed += 1
+            )
     return out
 
 
@@ -225,19 +214,16 @@ def _run_chunk(rows, specs, cmaps, shape, cfg, chunk: int) -> list[dict]:
     from jaxnav import batch, mission
     from jaxnav.types import Weights
 
-    idx = [r["spec"] for r in rows] + [rows[-1]["spec"]] * (chunk - len(rows))
-    cases = [r["case_index"] for r in rows]
-    cases += [cases[-1]] * (chunk - len(rows))
-    pad = rows + [rows[-1]] * (chunk - len(rows))
+    pad = rows + [rows[-1]] * (chunk - len(rows))  # fixed shape; padding dropped below
     weights = Weights(
         *(
             np.float32([r[f] for r in pad])
             for f in ("heading", "velocity", "clearance", "smooth")
         )
     )
-    cm = batch.stack_clearance_maps([cmaps[c] for c in cases], shape)
+    cm = batch.stack_clearance_maps([cmaps[r["case_index"]] for r in pad], shape)
     met, _, _ = batch.simulate_flat(
-        batch.stack_pytrees([specs[i] for i in idx]),
+        batch.stack_pytrees([specs[r["spec"]] for r in pad]),
         cm,
         weights,
         cfg,

@@ -29,13 +29,7 @@ from jaxnav.types import State
 
 
 def _scenarios(first_seed: int, n: int):
-    out, seed = [], first_seed
-    while len(out) < n:
-        sc = randomstudy.study_scenario(seed)
-        if sc is not None:
-            out.append((seed, *sc))
-        seed += 1
-    return out
+    return list(randomstudy.study_scenarios(n, first_seed))
 
 
 def _episodes(scenarios, max_episodes: int):
