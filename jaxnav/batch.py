@@ -1,17 +1,28 @@
-"""Batched, jitted DWA entry points: the only module that applies ``vmap``.
+"""Every vmap over robots x weight settings x missions: the only module that
+applies ``vmap``.
 
-Every function in :mod:`jaxnav.dwa` handles one robot and one weight setting. Here
-they are vmapped and jitted once per static :class:`~jaxnav.types.DWAConfig`; weights
-and robot limits are array leaves, so new values never recompile (new shapes or a new
-``cfg`` do).
+Everything in :mod:`jaxnav.control`, :mod:`jaxnav.mission.loop` and
+:mod:`jaxnav.tune` handles one robot (one mission, one episode) and one weight
+setting. Here it is vmapped and jitted once per static config; weights, robot limits
+and specs are array leaves, so new values never recompile (new shapes or a new
+config do). Axis order: weight settings, then robots.
 
-* :func:`select_controls`: robots x weight settings, outputs ``[n_weights, n_robots,
-  ...]`` (weights axis first).
-* :func:`select_controls_flat`: one flat batch ``B``; by default every leaf of
-  ``states``, ``targets``, ``obstacles`` and ``weights`` has a leading ``B`` axis and
-  ``cmap`` and ``robot`` are shared. Pass ``in_axes`` (a hashable pytree prefix, as
-  in :func:`jax.vmap`) to batch other leaves, e.g. ``robot=RobotParams(0, None, ...)``
-  to sweep one limit.
+* :func:`select_controls`: DWA steps of robots x weight settings, outputs
+  ``[n_weights, n_robots, ...]``.
+* :func:`select_controls_flat`: DWA steps of one flat batch ``B``; by default every
+  leaf of ``states``, ``targets``, ``obstacles`` and ``weights`` has a leading ``B``
+  axis and ``cmap`` and ``robot`` are shared. Pass ``in_axes`` (a hashable pytree
+  prefix, as in :func:`jax.vmap`) to batch other leaves, e.g.
+  ``robot=RobotParams(0, None, ...)`` to sweep one limit.
+* :func:`simulate_missions`: whole missions of robots x weight settings.
+* :func:`simulate_flat`: a flat batch of missions, scanned in chunks on the host and
+  stopped once all are done; :func:`simulate_list` stacks lists of per-mission specs,
+  maps and weight settings for it.
+* :func:`map_episodes`: a per-episode function (the tuning loss of
+  :mod:`jaxnav.tune`, passed in) over a batch of episodes.
+
+Inputs are stacked on the NumPy side (:func:`jaxnav.mission.spec.stack_pytrees`,
+:func:`jaxnav.maps.clearance.stack_clearance_maps`).
 """
 
 from __future__ import annotations
@@ -19,8 +30,13 @@ from __future__ import annotations
 import functools
 
 import jax
+import numpy as np
 
-from jaxnav import dwa
+from jaxnav._compat import moved_names
+from jaxnav.control import dwa
+from jaxnav.maps import clearance as _clearance
+from jaxnav.mission import loop
+from jaxnav.mission import spec as _spec
 from jaxnav.types import (
     ClearanceMap,
     DWAConfig,
@@ -30,7 +46,15 @@ from jaxnav.types import (
     Weights,
 )
 
-__all__ = ["FLAT_AXES", "select_controls", "select_controls_flat"]
+__all__ = [
+    "FLAT_AXES",
+    "select_controls",
+    "select_controls_flat",
+    "simulate_missions",
+    "simulate_flat",
+    "simulate_list",
+    "map_episodes",
+]
 
 _COMPILER_OPTIONS = dwa.COMPILER_OPTIONS
 
@@ -70,7 +94,7 @@ def select_controls(
         weights: leaves f32[W].
         robot: shared limits (scalar leaves).
         cfg: static config.
-        with_info: also return the :class:`~jaxnav.dwa.DWAInfo` (static).
+        with_info: also return the :class:`~jaxnav.control.dwa.DWAInfo` (static).
 
     Returns:
         ``vels`` f32[W, R, 2] (and ``info`` with leaves ``[W, R, ...]``).
@@ -105,7 +129,7 @@ def select_controls_flat(
         cmap: static clearance field (shared by default).
         robot: limits (shared by default).
         cfg: static config.
-        with_info: also return the :class:`~jaxnav.dwa.DWAInfo` (static).
+        with_info: also return the :class:`~jaxnav.control.dwa.DWAInfo` (static).
         in_axes: static, hashable ``in_axes`` for ``(states, targets, obstacles, cmap,
             weights, robot)``; NamedTuples of ints/None select single leaves.
 
@@ -118,56 +142,11 @@ def select_controls_flat(
     )
 
 
-# ------------------------------------------------------------- closed-loop missions
-# (appended by the mission helper; the DWA entry points above are unchanged)
-
-
-def stack_pytrees(items):
-    """Stack same-structure pytrees (e.g. :class:`jaxnav.mission.MissionSpec` or
-    :class:`~jaxnav.types.Weights`) along a new leading axis: NumPy leaves ``[n, ...]``.
-    """
-    import numpy as np
-
-    return jax.tree.map(lambda *leaves: np.stack(leaves), *items)
-
-
-def stack_clearance_maps(cmaps, shape=None) -> ClearanceMap:
-    """Stack clearance maps of different sizes into one batched :class:`ClearanceMap`.
-
-    Each field is padded at its high-row / high-column side to a common shape with
-    a blocked value (``min(field) - resolution``, always negative), so lookups in the
-    padding read as obstacles; origins and resolutions stay per map.
-
-    Args:
-        cmaps: sequence of :class:`ClearanceMap` (from ``dwa.make_clearance_map``).
-        shape: ``(rows, cols)`` to pad to (default: the largest of the inputs).
-
-    Returns:
-        A :class:`ClearanceMap` with leaves ``[n, rows, cols]``, ``[n, 2]``, ``[n]``.
-    """
-    import numpy as np
-
-    fields = [np.asarray(c.field, dtype=np.float32) for c in cmaps]
-    if shape is None:
-        shape = tuple(max(f.shape[i] for f in fields) for i in (0, 1))
-    out = []
-    for f, c in zip(fields, cmaps, strict=True):
-        if f.shape[0] > shape[0] or f.shape[1] > shape[1]:
-            raise ValueError(f"clearance field {f.shape} does not fit shape {shape}")
-        blocked = min(float(f.min()), 0.0) - float(c.resolution)
-        pad = ((0, shape[0] - f.shape[0]), (0, shape[1] - f.shape[1]))
-        out.append(np.pad(f, pad, constant_values=blocked))
-    return ClearanceMap(
-        field=np.stack(out),
-        origin=np.stack([np.asarray(c.origin, np.float32) for c in cmaps]),
-        resolution=np.stack([np.asarray(c.resolution, np.float32) for c in cmaps]),
-    )
+# -------------------------------------------------------------------- missions
 
 
 def _mission_one(spec, cmap, weights, cfg):
-    from jaxnav import mission
-
-    return mission.mission(spec, cmap, weights, cfg)
+    return loop.mission(spec, cmap, weights, cfg)
 
 
 @functools.partial(
@@ -179,16 +158,17 @@ def simulate_missions(specs, cmap, weights, cfg, per_robot_map: bool = False):
     """Whole missions for ``R`` robots (scenarios) under each of ``W`` weight settings.
 
     Args:
-        specs: :class:`jaxnav.mission.MissionSpec` with leading ``R`` axes.
+        specs: :class:`~jaxnav.mission.spec.MissionSpec` with leading ``R`` axes.
         cmap: one shared :class:`ClearanceMap`, or with ``per_robot_map=True`` maps
-            stacked by :func:`stack_clearance_maps` (leading ``R``).
+            stacked by :func:`~jaxnav.maps.clearance.stack_clearance_maps`
+            (leading ``R``).
         weights: :class:`Weights` with leaves f32[W].
-        cfg: static :class:`jaxnav.mission.MissionConfig`.
+        cfg: static :class:`~jaxnav.mission.spec.MissionConfig`.
         per_robot_map: static; whether ``cmap`` has a leading robot axis.
 
     Returns:
-        ``(metrics, trajectories)``: :class:`jaxnav.mission.MissionMetrics` with
-        leaves ``[W, R, ...]`` and f32[W, R, max_steps + 1, 5].
+        ``(metrics, trajectories)``: :class:`~jaxnav.mission.loop.MissionMetrics`
+        with leaves ``[W, R, ...]`` and f32[W, R, max_steps + 1, 5].
     """
     one = functools.partial(_mission_one, cfg=cfg)
     map_axis = 0 if per_robot_map else None
@@ -201,9 +181,7 @@ def simulate_missions(specs, cmap, weights, cfg, per_robot_map: bool = False):
     jax.jit, static_argnames=("per_robot_map",), compiler_options=_COMPILER_OPTIONS
 )
 def _init_flat(specs, cmap, per_robot_map):
-    from jaxnav import mission
-
-    return jax.vmap(mission.init_carry, in_axes=(0, 0 if per_robot_map else None))(
+    return jax.vmap(loop.init_carry, in_axes=(0, 0 if per_robot_map else None))(
         specs, cmap
     )
 
@@ -214,9 +192,7 @@ def _init_flat(specs, cmap, per_robot_map):
     compiler_options=_COMPILER_OPTIONS,
 )
 def _advance_flat(carry, specs, cmap, weights, cfg, n_steps, per_robot_map):
-    from jaxnav import mission
-
-    one = functools.partial(mission.advance, cfg=cfg, n_steps=n_steps)
+    one = functools.partial(loop.advance, cfg=cfg, n_steps=n_steps)
     map_axis = 0 if per_robot_map else None
     return jax.vmap(one, in_axes=(0, 0, map_axis, 0))(carry, specs, cmap, weights)
 
@@ -228,23 +204,19 @@ def simulate_flat(specs, cmap, weights, cfg, per_robot_map=False, chunk=100):
     batch shape) and stops after the first chunk in which every mission is done.
 
     Args:
-        specs: :class:`jaxnav.mission.MissionSpec`, leading ``B``.
+        specs: :class:`~jaxnav.mission.spec.MissionSpec`, leading ``B``.
         cmap: shared :class:`ClearanceMap`, or stacked per mission
             (``per_robot_map=True``).
         weights: :class:`Weights`, leaves f32[B].
-        cfg: static :class:`jaxnav.mission.MissionConfig`.
+        cfg: static :class:`~jaxnav.mission.spec.MissionConfig`.
         per_robot_map: whether ``cmap`` has a leading ``B`` axis.
         chunk: steps per compiled call.
 
     Returns:
         ``(metrics, trajectories, steps_run)``: NumPy
-        :class:`jaxnav.mission.MissionMetrics` with leaves ``[B, ...]``,
+        :class:`~jaxnav.mission.loop.MissionMetrics` with leaves ``[B, ...]``,
         f32[B, max_steps + 1, 5] and the number of scan steps actually executed.
     """
-    import numpy as np
-
-    from jaxnav import mission
-
     carry = _init_flat(specs, cmap, per_robot_map)
     rows = [np.concatenate([carry.state.pose, carry.state.vel], axis=-1)[:, None]]
     steps_run = 0
@@ -260,46 +232,68 @@ def simulate_flat(specs, cmap, weights, cfg, per_robot_map=False, chunk=100):
     if traj.shape[1] < cfg.max_steps + 1:  # stopped early: repeat the final rows
         tail = np.repeat(traj[:, -1:], cfg.max_steps + 1 - traj.shape[1], axis=1)
         traj = np.concatenate([traj, tail], axis=1)
-    met = jax.tree.map(np.asarray, mission.metrics(carry, cfg))
+    met = jax.tree.map(np.asarray, loop.metrics(carry, cfg))
     return met, traj, min(steps_run, cfg.max_steps)
 
 
-__all__ += [
-    "stack_pytrees",
-    "stack_clearance_maps",
-    "simulate_missions",
-    "simulate_flat",
-]
-
-
-# ------------------------------------------------------------ gradient tuning
-
-
-def _surrogate_one(weights, episode, cmap, robot, surrogate, cfg):
-    from jaxnav import tune
-
-    return tune.episode_loss(weights, episode, cmap, robot, surrogate, cfg)
-
-
-def surrogate_losses(weights, episodes, cmap, robot, surrogate, cfg):
-    """:func:`jaxnav.tune.episode_loss` for a batch of episodes (not jitted: it is
-    traced inside :func:`jaxnav.tune.update`).
+def simulate_list(specs, cmaps, weights, cfg, chunk=100, shape=None):
+    """:func:`simulate_flat` of missions given as lists, each with its own map and
+    weight setting.
 
     Args:
-        weights: one weight setting (scalar leaves).
-        episodes: :class:`jaxnav.tune.Episode` with leading ``B``.
-        cmap: shared, or stacked per episode (``cfg.per_episode_map``).
-        robot, surrogate: shared.
-        cfg: static :class:`jaxnav.tune.TuneConfig`.
+        specs: ``B`` :class:`~jaxnav.mission.spec.MissionSpec` (NumPy leaves).
+        cmaps: ``B`` :class:`ClearanceMap`, padded to one ``shape`` (default: the
+            largest) by :func:`~jaxnav.maps.clearance.stack_clearance_maps`.
+        weights: ``B`` :class:`Weights` of scalars.
+        cfg: static :class:`~jaxnav.mission.spec.MissionConfig`.
+        chunk: scan steps per compiled call.
+        shape: ``(rows, cols)`` of the stacked fields.
 
     Returns:
-        f32[B] losses.
+        As :func:`simulate_flat`.
     """
-    one = functools.partial(_surrogate_one, cfg=cfg)
-    map_axis = 0 if cfg.per_episode_map else None
-    return jax.vmap(one, in_axes=(None, 0, map_axis, None, None))(
-        weights, episodes, cmap, robot, surrogate
+    return simulate_flat(
+        _spec.stack_pytrees(specs),
+        _clearance.stack_clearance_maps(cmaps, shape),
+        _spec.stack_pytrees(weights),
+        cfg,
+        per_robot_map=True,
+        chunk=chunk,
     )
 
 
-__all__ += ["surrogate_losses"]
+# -------------------------------------------------------------------- episodes
+
+
+def map_episodes(fn, weights, episodes, cmap, *shared, per_episode_map=False):
+    """``fn(weights, episode, cmap, *shared)`` for each episode of a batch (not
+    jitted: traced inside the caller's jit, e.g. :func:`jaxnav.tune.optimize.update`).
+
+    Args:
+        fn: a function of one episode, e.g. :func:`jaxnav.tune.surrogate.episode_loss`
+            with its static config bound.
+        weights: one weight setting (shared).
+        episodes: a pytree with leading ``B`` axes.
+        cmap: shared :class:`ClearanceMap`, or stacked per episode
+            (``per_episode_map=True``).
+        shared: further arguments shared by every episode.
+        per_episode_map: static; whether ``cmap`` has a leading ``B`` axis.
+
+    Returns:
+        ``fn``'s outputs with a leading ``B`` axis.
+    """
+    map_axis = 0 if per_episode_map else None
+    in_axes = (None, 0, map_axis) + (None,) * len(shared)
+    return jax.vmap(fn, in_axes=in_axes)(weights, episodes, cmap, *shared)
+
+
+# the stacking helpers moved to the NumPy side (deprecated here for one release,
+# CHANGELOG.md; imported above as modules, so that these names stay deprecated)
+__getattr__ = moved_names(
+    "jaxnav.batch",
+    (),
+    {
+        "stack_pytrees": (_spec, "stack_pytrees"),
+        "stack_clearance_maps": (_clearance, "stack_clearance_maps"),
+    },
+)

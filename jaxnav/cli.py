@@ -4,7 +4,8 @@ Each subcommand is a pair ``_add_<cmd>(subparsers)`` / ``_cmd_<cmd>(args) -> int
 registered in :data:`COMMANDS`. Bad input (unreadable files, bad coordinates, a
 blocked start) exits with status 2 and one line ``jaxnav: error: ...`` on stderr.
 Coordinates on the command line are cells ``X,Y`` = ``(col, line)``, as in MovingAI
-``.scen`` files.
+``.scen`` files. Only the NumPy side is imported at the top: ``jaxnav --help``,
+``plan`` and ``scen`` never load jax; the other commands import what they run.
 """
 
 from __future__ import annotations
@@ -16,11 +17,11 @@ import os
 import sys
 from collections.abc import Callable
 
-from jaxnav import astar, mapio
+from jaxnav.maps.builtin import load_map
+from jaxnav.planning import astar, scen
+from jaxnav.planning.route import A_STAR_KINDS, planner_options
 
 __all__ = ["main", "COMMANDS"]
-
-PLANNERS = ("traditional", "improved")
 
 
 class _UsageError(ValueError):
@@ -66,15 +67,15 @@ def _add_plan(subparsers) -> None:
     p.add_argument("map", help="a map file (.map, .yaml, .npy, .txt, .png) or built-in")
     p.add_argument("--start", type=_cell, required=True, metavar="X,Y")
     p.add_argument("--goal", type=_cell, required=True, metavar="X,Y")
-    p.add_argument("--planner", choices=PLANNERS, default="improved")
+    p.add_argument("--planner", choices=A_STAR_KINDS, default="improved")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE.png", help="write a figure of the plan")
 
 
 def _cmd_plan(args) -> int:
-    grid = mapio.load_map(args.map)
+    grid = load_map(args.map)
     start, goal = args.start[::-1], args.goal[::-1]  # (x, y) -> (row, col)
-    res = astar.plan(grid, start, goal, astar.planner_options(args.planner))
+    res = astar.plan(grid, start, goal, planner_options(args.planner))
     if res.reason and res.reason != "unreachable":
         point = args.start if res.reason.startswith("start") else args.goal
         raise ValueError(
@@ -82,7 +83,7 @@ def _cmd_plan(args) -> int:
             f"(map is {grid.cols}x{grid.rows})"
         )
     if args.plot:
-        from jaxnav.plot import plot_plan  # matplotlib only when asked for
+        from jaxnav.plot.grid import plot_plan  # matplotlib only when asked for
 
         plot_plan(grid, res, args.plot)
     if args.json:
@@ -128,40 +129,19 @@ def _add_scen(subparsers) -> None:
     p = subparsers.add_parser("scen", help="run every problem of a MovingAI .scen")
     p.add_argument("map", help="the scenario's map (file or built-in name)")
     p.add_argument("scen", help="a MovingAI .scen file")
-    p.add_argument("--planner", choices=PLANNERS, default="traditional")
+    p.add_argument("--planner", choices=A_STAR_KINDS, default="traditional")
     p.add_argument("--limit", type=int, metavar="N", help="only the first N problems")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
 def _cmd_scen(args) -> int:
-    grid = mapio.load_map(args.map)
-    problems = mapio.read_scen(args.scen)
+    grid = load_map(args.map)
+    problems = scen.read_scen(args.scen)
     if args.limit is not None:
         if args.limit < 0:
             raise ValueError(f"--limit must be >= 0, got {args.limit}")
         problems = problems[: args.limit]
-    options = astar.planner_options(args.planner)
-    results = []
-    for i, p in enumerate(problems):
-        if (p.width, p.height) != (grid.cols, grid.rows):
-            raise ValueError(
-                f"{args.scen}: problem {i + 1} is for a {p.width}x{p.height} map, "
-                f"but {grid.name} is {grid.cols}x{grid.rows}"
-            )
-        res = astar.plan(grid, p.start[::-1], p.goal[::-1], options)
-        results.append(
-            {
-                "start": list(p.start),
-                "goal": list(p.goal),
-                "optimal": p.optimal,
-                "length": _num(res.length),
-                "success": res.success,
-                "expanded": res.expanded,
-                "time_s": res.time_s,
-                "turns": res.turns,
-            }
-        )
-    summary = _scen_summary(results, args.planner)
+    results, summary = scen.run_scen(grid, problems, args.planner, str(args.scen))
     if args.json:
         print(json.dumps({"map": grid.name, "scen": str(args.scen),
                           "results": results, "summary": summary}))  # fmt: skip
@@ -180,33 +160,6 @@ def _cmd_scen(args) -> int:
     return 0
 
 
-def _scen_summary(results: list[dict], planner: str) -> dict:
-    """Counts, mismatches against the listed optimum (traditional only) and times."""
-    solved = [r for r in results if r["success"]]
-    times = [r["time_s"] for r in results]
-    ratios = [r["length"] / r["optimal"] for r in solved if r["optimal"] > 0]
-    mismatches = None
-    if planner == "traditional":
-        mismatches = sum(
-            not r["success"]
-            or not math.isclose(r["length"], r["optimal"], rel_tol=1e-5, abs_tol=1e-6)
-            for r in results
-        )
-    return {
-        "planner": planner,
-        "problems": len(results),
-        "solved": len(solved),
-        "failed": len(results) - len(solved),
-        "mismatches": mismatches,
-        "mean_length_ratio": sum(ratios) / len(ratios) if ratios else None,
-        "mean_time_s": sum(times) / len(times) if times else None,
-        "total_time_s": sum(times),
-        "mean_expanded": (
-            sum(r["expanded"] for r in results) / len(results) if results else None
-        ),
-    }
-
-
 # --------------------------------------------------------------------- simulate
 
 
@@ -221,14 +174,16 @@ def _add_simulate(subparsers) -> None:
 
 
 def _cmd_simulate(args) -> int:
-    from jaxnav import mission, plot_mission, scenario
+    from jaxnav.experiments.scenario import load_scenario
+    from jaxnav.mission.result import simulate
+    from jaxnav.plot.mission import animate_mission, plot_mission
 
-    scen = scenario.load_scenario(args.scenario)
-    result = mission.simulate(scen)
+    scenario = load_scenario(args.scenario)
+    result = simulate(scenario)
     if args.plot:
-        plot_mission.plot_mission(scen.grid, result, args.plot)
+        plot_mission(scenario.grid, result, args.plot)
     if args.gif:
-        plot_mission.animate_mission(scen.grid, result, args.gif)
+        animate_mission(scenario.grid, result, args.gif)
     out = result.to_json()
     if args.json:
         print(json.dumps(out))
@@ -262,9 +217,9 @@ def _add_reproduce(subparsers) -> None:
 
 
 def _cmd_reproduce(args) -> int:
-    from jaxnav import reproduce
+    from jaxnav.experiments.paper import reproduce
 
-    res = reproduce.reproduce(
+    res = reproduce(
         args.out, quick=args.quick, progress=not args.no_progress, fresh=args.fresh
     )
     reused = res["settings"]["resumed_stages"]
@@ -281,7 +236,7 @@ def _add_sweep(subparsers) -> None:
     p = subparsers.add_parser(
         "sweep", help="run (or resume) a weight / planner study over a scenario suite"
     )
-    p.add_argument("study", help="a study .toml file (see jaxnav/study.py)")
+    p.add_argument("study", help="a study .toml file (see jaxnav/experiments/study.py)")
     p.add_argument(
         "--out",
         default="sweep_out",
@@ -292,14 +247,15 @@ def _add_sweep(subparsers) -> None:
 
 
 def _cmd_sweep(args) -> int:
-    from jaxnav import study, sweep
+    from jaxnav.experiments.study import load_study
+    from jaxnav.experiments.sweep import run_study
 
-    res = sweep.run_study(
-        study.load_study(args.study), args.out, progress=not args.no_progress
-    )
+    res = run_study(load_study(args.study), args.out, progress=not args.no_progress)
     best = res.summary.sort_values("success_rate", ascending=False, kind="stable")
-    print(f"{len(res.table)} missions in {res.n_chunks} chunks ({res.n_resumed} "
-          f"resumed) -> {os.path.join(args.out, 'results.parquet')}, summary.csv")
+    print(
+        f"{len(res.table)} missions in {res.n_chunks} chunks ({res.n_resumed} "
+        f"resumed) -> {os.path.join(args.out, 'results.parquet')}, summary.csv"
+    )
     print(best.head(5).to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     return 0
 

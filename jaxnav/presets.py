@@ -16,24 +16,23 @@ The paper leaves these open; the values chosen here are:
 * braking decelerations equal to the accelerations (0.2 m/s^2 and 50 deg/s^2).
 * ``clearance_cap = 2 m``: the Dist term (Fox's arc distance to the first point
   closer than the safety distance, at most ``L = v_max T = 3 m``) stops growing at
-  2 m. Measured on the built-in Figs. 7, 9, 10 with the paper's weights: 1 m
-  succeeds but is slower (60.4, 50.8, 56.2 s), 2 m succeeds (53.9, 50.5, 52.9 s),
-  3 m (no cap) gets stuck in all three.
+  2 m (how 1, 2 and 3 m compare: docs/notes.md).
 
-Scalars are float32 jax arrays, so presets can be swapped into compiled functions
-without recompiling.
+:data:`PAPER_ROBOT` and :data:`PAPER_WEIGHTS` hold the values as Python floats (the
+one source of the paper's numbers); the functions return them as NumPy float32
+leaves, which compiled functions take without recompiling. NumPy only (no jax).
 """
 
 from __future__ import annotations
 
 import math
 
-import jax.numpy as jnp
-
-from jaxnav.types import DWAConfig, RobotParams, Weights
+from jaxnav.types import DWAConfig, RobotParams, Weights, float32_leaves
 
 __all__ = [
     "PAPER_OBSTACLE_RADIUS",
+    "PAPER_ROBOT",
+    "PAPER_WEIGHTS",
     "config_from_resolutions",
     "paper_robot",
     "paper_weights",
@@ -43,10 +42,20 @@ __all__ = [
 ]
 
 PAPER_OBSTACLE_RADIUS = 0.3  # [m] radius of the paper's dynamic obstacles
-
-
-def _f32(x) -> jnp.ndarray:
-    return jnp.asarray(x, dtype=jnp.float32)
+PAPER_ROBOT = RobotParams(
+    v_min=0.0,
+    v_max=1.0,
+    w_max=math.radians(20.0),
+    acc_v=0.2,
+    acc_w=math.radians(50.0),
+    brake_v=0.2,  # chosen here (module doc)
+    brake_w=math.radians(50.0),  # chosen here
+    radius=0.2,  # chosen here
+    safety=0.2,
+    clearance_cap=2.0,  # chosen here
+)
+# alpha, beta, gamma (paper) and phi (chosen here)
+PAPER_WEIGHTS = Weights(heading=0.4, velocity=0.1, clearance=0.5, smooth=0.2)
 
 
 def _count(width: float, resolution: float) -> int:
@@ -95,26 +104,14 @@ def config_from_resolutions(
 
 
 def paper_robot() -> RobotParams:
-    """The paper's robot limits (radius, braking, cap chosen here: module doc)."""
-    return RobotParams(
-        v_min=_f32(0.0),
-        v_max=_f32(1.0),
-        w_max=_f32(math.radians(20.0)),
-        acc_v=_f32(0.2),
-        acc_w=_f32(math.radians(50.0)),
-        brake_v=_f32(0.2),
-        brake_w=_f32(math.radians(50.0)),
-        radius=_f32(0.2),
-        safety=_f32(0.2),
-        clearance_cap=_f32(2.0),
-    )
+    """:data:`PAPER_ROBOT` as float32 leaves."""
+    return float32_leaves(PAPER_ROBOT)
 
 
 def paper_weights() -> Weights:
-    """alpha 0.4, beta 0.1, gamma 0.5 (paper), phi 0.2 (chosen here)."""
-    return Weights(
-        heading=_f32(0.4), velocity=_f32(0.1), clearance=_f32(0.5), smooth=_f32(0.2)
-    )
+    """:data:`PAPER_WEIGHTS` (alpha 0.4, beta 0.1, gamma 0.5, phi 0.2) as float32
+    leaves."""
+    return float32_leaves(PAPER_WEIGHTS)
 
 
 def paper_config() -> DWAConfig:

@@ -1,24 +1,27 @@
-"""Pytrees and static config shared by the JAX side.
+"""Pytrees and static config: the contract between the NumPy and the JAX side.
 
-Rule (STYLE.md section 2): anything that may differ between runs, be swept or be tuned
-is an array leaf of a NamedTuple; anything that fixes a shape or a code path is a field
-of a frozen dataclass passed as a static argument. Changing a leaf's value never
-recompiles; changing a config field does.
+Anything that may differ between runs, be swept or be tuned is an array leaf of a
+NamedTuple; anything that fixes a shape or a code path is a field of a frozen
+dataclass passed as a static argument. A new leaf value never recompiles; a new
+config field does. The NumPy side hands leaves over as NumPy float32 scalars and
+arrays (:func:`float32_leaves`); ``jit`` converts them once, at its boundary.
 
-Units are SI: metres, seconds, radians. Angles are measured from +x toward +y in the
-map frame of :mod:`jaxnav.grid`.
-
-This module imports no jax at run time, so the NumPy planner side may import it.
+Units are SI: metres, seconds, radians; angles from +x toward +y in the map frame of
+:mod:`jaxnav.maps.grid`. NumPy only (no jax).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, TypeVar
+
+import numpy as np
 
 Array = Any  # jax.Array or np.ndarray; shapes are given in comments.
+_Leaves = TypeVar("_Leaves", bound=tuple)
 
 __all__ = [
+    "float32_leaves",
     "RobotParams",
     "Weights",
     "State",
@@ -74,7 +77,8 @@ class Obstacles(NamedTuple):
 
 
 class ClearanceMap(NamedTuple):
-    """Static obstacles as a signed clearance field (from ``grid.clearance_field``).
+    """Static obstacles as a signed clearance field (from
+    :func:`jaxnav.maps.clearance.make_clearance_map`).
 
     ``field[row, col]`` is the clearance [m] at the centre of cell (row, col), whose
     world position is ``origin + (col + 0.5, row + 0.5) * resolution``; lookups are
@@ -94,6 +98,12 @@ class KeyNodes(NamedTuple):
 
     xy: Array  # [max_nodes, 2] float32 [m]
     n_valid: Array  # [] int32, >= 1
+
+
+def float32_leaves(params: _Leaves) -> _Leaves:
+    """The same NamedTuple (e.g. :class:`RobotParams` of floats) with every leaf a
+    NumPy float32 scalar."""
+    return type(params)(*(np.float32(v) for v in params))
 
 
 @dataclass(frozen=True)
@@ -134,6 +144,5 @@ class DWAConfig:
             )
         if self.normalize not in ("sum", "minmax"):
             raise ValueError(
-                f"DWAConfig.normalize must be 'sum' or 'minmax', got "
-                f"{self.normalize!r}"
+                f"DWAConfig.normalize must be 'sum' or 'minmax', got {self.normalize!r}"
             )

@@ -22,7 +22,6 @@ similar density (jaxnav/maps/paper_*.map, start and goal in paper_maps.toml).
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import statistics
@@ -34,9 +33,11 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from jaxnav import astar
-from jaxnav.astar import AStarOptions, HeuristicWeight
-from jaxnav.mapio import builtin_map, paper_problems
+from jaxnav.experiments.records import write_text
+from jaxnav.experiments.tables import to_csv, to_markdown
+from jaxnav.maps.builtin import builtin_map, paper_problems
+from jaxnav.planning import astar
+from jaxnav.planning.astar import AStarOptions, HeuristicWeight
 
 MAPS = ("paper_15x15", "paper_30x30", "paper_45x45")
 
@@ -189,15 +190,6 @@ def run(repeats: int, maps=MAPS) -> tuple[list[dict], list[dict]]:
     return main_rows, ablation
 
 
-def _markdown(rows: list[dict], cols: list[str]) -> str:
-    def fmt(v):
-        return f"{v:.3f}" if isinstance(v, float) else str(v)
-
-    out = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    out += ["| " + " | ".join(fmt(r[c]) for c in cols) + " |" for r in rows]
-    return "\n".join(out)
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repeats (< 1 min)")
@@ -232,26 +224,17 @@ def main(argv=None) -> int:
     md = [f"# Improved A* on the paper maps (median of {repeats} runs)\n"]
     for i, name in enumerate(MAPS):
         md.append(f"## Table {'I' * (i + 1) if i < 3 else i + 1}: {name}\n")
-        md.append(_markdown([r for r in main_rows if r["map"] == name], main_cols))
+        rows = [r for r in main_rows if r["map"] == name]
+        md.append(to_markdown(rows, ".3f", main_cols))
         md.append("")
     md.append("## Ablation (P: direction pruning, W: w = exp(K), K: key nodes)\n")
-    md.append(_markdown(ablation, abl_cols))
+    md.append(to_markdown(ablation, ".3f", abl_cols))
     text = "\n".join(md) + "\n"
-    (out / "paper_astar.md").write_text(text)
-    for fname, rows, cols in (
-        ("paper_astar.csv", main_rows, main_cols),
-        ("paper_astar_ablation.csv", ablation, abl_cols),
-    ):
-        with open(out / fname, "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
-            w.writeheader()
-            w.writerows(rows)
-    (out / "config.json").write_text(
-        json.dumps(
-            {"repeats": repeats, "maps": list(MAPS), "problems": paper_problems()},
-            indent=1,
-        )
-    )
+    write_text(out / "paper_astar.md", text)
+    write_text(out / "paper_astar.csv", to_csv(main_rows, main_cols))
+    write_text(out / "paper_astar_ablation.csv", to_csv(ablation, abl_cols))
+    config = {"repeats": repeats, "maps": list(MAPS), "problems": paper_problems()}
+    write_text(out / "config.json", json.dumps(config, indent=1))
     print(text)
     return 0
 

@@ -1,7 +1,8 @@
 """The >= 200 seeded random-scenario statistics (also run by ``jaxnav reproduce``).
 
 Traditional A* + traditional DWA vs improved A* + traditional DWA vs the fusion with
-Head_smooth, on the same seeded 30x30 scenarios (see jaxnav.reproduce.random_study).
+Head_smooth, on the same seeded 30x30 scenarios (see
+jaxnav.experiments.random_suite.random_study).
 
 Usage: python studies/random_scenarios.py [--n 200] [--seed 0] [--max-steps 1200]
        [--density 0.1] [--placement passable|legacy] [--out DIR]
@@ -13,7 +14,9 @@ import argparse
 import json
 from pathlib import Path
 
-from jaxnav.reproduce import _csv, _md_table, _write_text, random_study
+from jaxnav.experiments.random_suite import random_study
+from jaxnav.experiments.records import write_text
+from jaxnav.experiments.tables import to_csv, to_markdown
 
 
 def main():
@@ -25,14 +28,19 @@ def main():
     ap.add_argument("--placement", default="passable", choices=("passable", "legacy"))
     ap.add_argument("--out", default="random_scenarios_out", help="output folder")
     args = ap.parse_args()
-    rows, summary, info = random_study(args.n, args.seed, args.max_steps,
-                                       density=args.density, placement=args.placement)
+    rows, summary, info = random_study(
+        args.n,
+        args.seed,
+        args.max_steps,
+        density=args.density,
+        placement=args.placement,
+    )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    _write_text(out / "missions.csv", _csv(rows))
-    _write_text(out / "summary.csv", _csv(summary))
-    _write_text(out / "summary.json", json.dumps({"summary": summary, "info": info}))
-    print(_md_table(summary))
+    write_text(out / "missions.csv", to_csv(rows))
+    write_text(out / "summary.csv", to_csv(summary))
+    write_text(out / "summary.json", json.dumps({"summary": summary, "info": info}))
+    print(to_markdown(summary))
     print(json.dumps(info))
 
 

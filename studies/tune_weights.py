@@ -2,12 +2,13 @@
 """Tune the DWA weights by gradient on the surrogate, then judge them on missions.
 
 Training: seeded random scenarios (30x30 maps at 10 % obstacles, as in the random
-study); one :class:`jaxnav.tune.Episode` per leg between consecutive improved-A* key
-nodes at least 2 m apart (start at rest on one key node facing the next, the next as
-the goal), on that scenario's map. :func:`jaxnav.tune.fit` runs Adam from the paper's
-weights. Judging: full closed-loop missions (pop-up discs, key-node switching, stuck
-detection) on held-out seeds with the paper's and the tuned weights, through
-:func:`jaxnav.batch.simulate_flat`; the surrogate never sees those scenarios.
+study); one :class:`jaxnav.tune.surrogate.Episode` per leg between consecutive
+improved-A* key nodes at least 2 m apart (start at rest on one key node facing the next,
+the next as the goal), on that scenario's map. :func:`jaxnav.tune.optimize.fit` runs
+Adam from the paper's weights. Judging: full closed-loop missions (pop-up discs,
+key-node switching, stuck detection) on held-out seeds with the paper's and the tuned
+weights, through :func:`jaxnav.batch.simulate_list`; the surrogate never sees those
+scenarios.
 
 Usage: ``studies/tune_weights.py [--quick] [--out DIR]`` (prints a table; writes
 ``tune_weights.json`` with every input, seed, version and number).
@@ -23,21 +24,34 @@ from pathlib import Path
 import numpy as np
 import optax
 
-from jaxnav import batch, dwa, mission, presets, provenance, randomstudy, tune
-from jaxnav.atomic import atomic_path
+from jaxnav import presets
+from jaxnav.batch import simulate_list
+from jaxnav.experiments import records
+from jaxnav.experiments.random_suite import study_scenarios
+from jaxnav.experiments.tables import (
+    common_successes,
+    mean_of,
+    metric_rows,
+    outcome_rates,
+)
+from jaxnav.maps.clearance import make_clearance_map, stack_clearance_maps
+from jaxnav.mission.spec import MissionConfig, make_params, make_spec
+from jaxnav.planning.route import global_plan
+from jaxnav.tune.optimize import fit
+from jaxnav.tune.surrogate import Episode, Surrogate, TuneConfig
 from jaxnav.types import State
 
 
 def _scenarios(first_seed: int, n: int):
-    return list(randomstudy.study_scenarios(n, first_seed))
+    return list(study_scenarios(n, first_seed))
 
 
 def _episodes(scenarios, max_episodes: int):
     starts, goals, cmaps = [], [], []
     for _, grid, start, goal, _ in scenarios:
-        keys, _ = mission.global_plan(grid, start[:2], goal, "improved", 0.2)
+        keys, _ = global_plan(grid, start[:2], goal, "improved", 0.2)
         pts = np.concatenate([np.asarray(start[:2])[None], keys])
-        cm = dwa.make_clearance_map(grid)
+        cm = make_clearance_map(grid)
         for a, b in zip(pts[:-1], pts[1:], strict=True):
             if np.hypot(*(b - a)) >= 2.0:
                 starts.append([a[0], a[1], np.arctan2(b[1] - a[1], b[0] - a[0])])
@@ -49,55 +63,33 @@ def _episodes(scenarios, max_episodes: int):
         cmaps[:max_episodes],
     )
     n = len(starts)
-    ep = tune.Episode(
+    ep = Episode(
         State(np.float32(starts), np.zeros((n, 2), np.float32)), np.float32(goals)
     )
-    return ep, batch.stack_clearance_maps(cmaps)
+    return ep, stack_clearance_maps(cmaps)
 
 
 def _missions(scenarios, weights_list, max_steps: int):
-    cfg = mission.MissionConfig(max_steps=max_steps, max_key_nodes=64)
+    cfg = MissionConfig(max_steps=max_steps, max_key_nodes=64)
     robot = presets.paper_robot()
-    params = mission.make_params(max_time=max_steps * cfg.dwa.dt)
+    params = make_params(max_time=max_steps * cfg.dwa.dt)
     specs, cmaps, ws, tags = [], [], [], []
     for seed, grid, start, goal, obs in scenarios:
-        targets, _ = mission.global_plan(grid, start[:2], goal, "improved", 0.2)
-        spec = mission.make_spec(start, goal, targets, obs, robot, params, cfg)
-        cm = dwa.make_clearance_map(grid)
+        targets, _ = global_plan(grid, start[:2], goal, "improved", 0.2)
+        spec = make_spec(start, goal, targets, obs, robot, params, cfg)
+        cm = make_clearance_map(grid)
         for name, w in weights_list:
             specs.append(spec)
             cmaps.append(cm)
             ws.append(w)
-            tags.append((seed, name))
-    met, _, _ = batch.simulate_flat(
-        batch.stack_pytrees(specs),
-        batch.stack_clearance_maps(cmaps),
-        batch.stack_pytrees(ws),
-        cfg,
-        per_robot_map=True,
-        chunk=200,
-    )
-    rows = []
-    for k, (seed, name) in enumerate(tags):
-        rows.append(
-            {
-                "seed": seed,
-                "weights": name,
-                "reason": mission.REASONS[int(met.reason[k])],
-                "time_s": float(met.time_s[k]),
-                "path_length": float(met.path_length[k]),
-                "mean_abs_dw": float(met.mean_abs_dw[k]),
-            }
-        )
-    return rows
+            tags.append({"seed": seed, "weights": name})
+    met, _, _ = simulate_list(specs, cmaps, ws, cfg, chunk=200)
+    fields = ("reason", "time_s", "path_length", "mean_abs_dw")
+    return [{**t, **m} for t, m in zip(tags, metric_rows(met, fields), strict=True)]
 
 
 def _summary(rows, names):
-    ok_all = {
-        s
-        for s in {r["seed"] for r in rows}
-        if all(r["reason"] == "success" for r in rows if r["seed"] == s)
-    }
+    ok_all = common_successes(rows)
     out = []
     for name in names:
         rs = [r for r in rows if r["weights"] == name]
@@ -106,17 +98,10 @@ def _summary(rows, names):
             {
                 "weights": name,
                 "n": len(rs),
-                **{
-                    f"{c}_rate": sum(r["reason"] == c for r in rs) / len(rs)
-                    for c in ("success", "collision", "stuck", "timeout")
-                },
+                **outcome_rates([r["reason"] for r in rs]),
                 "n_common_success": len(common),
-                "time_s_common": float(np.mean([r["time_s"] for r in common]))
-                if common
-                else float("nan"),
-                "mean_abs_dw_common": float(np.mean([r["mean_abs_dw"] for r in common]))
-                if common
-                else float("nan"),
+                "time_s_common": mean_of([r["time_s"] for r in common]),
+                "mean_abs_dw_common": mean_of([r["mean_abs_dw"] for r in common]),
             }
         )
     return out
@@ -139,7 +124,7 @@ def main(argv=None) -> dict:
         help="[m] clearance where the penalty starts (default 0.2)",
     )
     args = parser.parse_args(argv)
-    surrogate = tune.Surrogate.default()._replace(
+    surrogate = Surrogate.default()._replace(
         collision=np.float32(args.collision), margin=np.float32(args.margin)
     )
     n_train, n_test = (6, 10) if args.quick else (40, 100)
@@ -154,17 +139,15 @@ def main(argv=None) -> dict:
         "steps": steps,
         "horizon": horizon,
         "max_episodes": max_episodes,
-        "surrogate": {
-            k: float(v) for k, v in tune.Surrogate.default()._asdict().items()
-        },
+        "surrogate": {k: float(v) for k, v in Surrogate.default()._asdict().items()},
         "mission_max_steps": 1200,
     }
 
     t0 = time.perf_counter()
     episodes, cmaps = _episodes(_scenarios(0, n_train), max_episodes)
-    cfg = tune.TuneConfig(horizon=horizon, per_episode_map=True)
+    cfg = TuneConfig(horizon=horizon, per_episode_map=True)
     paper = presets.paper_weights()
-    res = tune.fit(
+    res = fit(
         paper,
         episodes,
         cmaps,
@@ -204,7 +187,7 @@ def main(argv=None) -> dict:
         )
     out = {
         "settings": settings,
-        "versions": provenance.versions(),
+        "versions": records.versions(),
         "n_episodes": int(len(episodes.goal)),
         "loss_history": [float(x) for x in res.history],
         "weights": {
@@ -217,8 +200,7 @@ def main(argv=None) -> dict:
         "eval_s": eval_s,
     }
     path = Path(args.out) / "tune_weights.json"
-    with atomic_path(path) as tmp:
-        tmp.write_text(json.dumps(out, indent=2), encoding="utf-8")
+    records.write_text(path, json.dumps(out, indent=2))
     print(f"wrote {path}")
     return out
 

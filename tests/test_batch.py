@@ -1,14 +1,22 @@
-"""Batched entry points: vmap equals a loop, and new values compile nothing."""
+"""Batched entry points: vmap equals a loop (DWA steps, whole missions, a
+per-episode function), and new values compile nothing."""
 
 from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
-from jaxnav import batch, dwa, presets
-from jaxnav.grid import make_grid
+from jaxnav import batch, presets
+from jaxnav.control import dwa
+from jaxnav.maps.clearance import make_clearance_map, stack_clearance_maps
+from jaxnav.maps.grid import make_grid
+from jaxnav.mission.loop import run_mission
+from jaxnav.mission.result import to_numpy
+from jaxnav.mission.spec import REASONS, MissionConfig, scenario_spec, stack_pytrees
 from jaxnav.types import DWAConfig, Obstacles, RobotParams, State, Weights
+from tests.helpers import ROOM_POPUP, count_compiles, room_scenario
 
 CFG = DWAConfig(dt=0.1, predict_time=1.0, n_v=3, n_w=5, max_obstacles=2)
 _select = jax.jit(dwa.select_control, static_argnames="cfg")
@@ -37,7 +45,7 @@ def _inputs(n_robots, n_weights, seed):
         brake_w=jnp.float32(4.0), w_max=jnp.float32(1.5), safety=jnp.float32(0.1),
     )  # fmt: skip
     occ = np.random.default_rng(seed + 1).random((24, 24)) < 0.05
-    cmap = dwa.make_clearance_map(make_grid(occ, resolution=0.25))
+    cmap = make_clearance_map(make_grid(occ, resolution=0.25))
     return states, targets, obstacles, cmap, weights, robot
 
 
@@ -94,23 +102,72 @@ def test_new_weight_and_limit_values_compile_nothing():
     states, targets, obstacles, cmap, weights, robot = _inputs(4, 2, seed=2)
     fn = batch.select_controls
     fn(states, targets, obstacles, cmap, weights, robot, CFG)
-    n_before = fn._cache_size()
     new_weights = jax.tree_util.tree_map(lambda a: a * 1.7 + 0.1, weights)
     new_robot = robot._replace(
-        v_max=jnp.float32(0.7), w_max=jnp.float32(0.9), safety=jnp.float32(0.05)
+        v_max=np.float32(0.7), w_max=jnp.float32(0.9), safety=np.float32(0.05)
     )
-    out_a, _ = fn(states, targets, obstacles, cmap, new_weights, robot, CFG)
-    out_b, _ = fn(states, targets, obstacles, cmap, weights, new_robot, CFG)
-    assert fn._cache_size() == n_before
+    with count_compiles() as compiles:
+        fn(states, targets, obstacles, cmap, new_weights, robot, CFG)
+        out_b, _ = fn(states, targets, obstacles, cmap, weights, new_robot, CFG)
+    assert compiles == []
     assert np.all(np.asarray(out_b)[..., 0] <= 0.7 + 1e-6)
     # a new static config does compile (the count is real)
-    fn(states, targets, obstacles, cmap, weights, robot, CFG, with_info=False)
-    assert fn._cache_size() == n_before + 1
+    with count_compiles() as compiles:
+        fn(states, targets, obstacles, cmap, weights, robot, CFG, with_info=False)
+    assert len(compiles) == 1
 
 
-def test_paper_preset_has_the_63_sample_window_and_30_steps():
-    robot, weights, cfg = presets.preset("paper")
-    assert (cfg.n_v, cfg.n_w, cfg.n_samples, cfg.horizon) == (3, 21, 63, 30)
-    assert float(weights.heading) == np.float32(0.4)
-    assert float(robot.w_max) == np.float32(np.radians(20.0))
-    assert all(leaf.dtype == jnp.float32 for leaf in (*robot, *weights))
+def test_batched_missions_equal_single_runs():
+    scenarios = [
+        room_scenario([ROOM_POPUP]),
+        room_scenario([{"x": 9.0, "y": 2.5, "vx": 0.0, "vy": 0.3}], y=5.0),
+    ]
+    cfg = MissionConfig(max_steps=400, max_key_nodes=16)
+    specs = [scenario_spec(s, cfg)[0] for s in scenarios]
+    cmap = make_clearance_map(scenarios[0].grid)
+    w0 = scenarios[0].weight_params()
+    w1 = w0._replace(smooth=np.float32(0.0), velocity=np.float32(0.25))
+    singles = {
+        (i, j): to_numpy(run_mission(s, cmap, w, cfg))
+        for i, w in enumerate((w0, w1))
+        for j, s in enumerate(specs)
+    }
+    stacked = stack_pytrees(specs)
+    weights = stack_pytrees([w0, w1])
+    met, traj = to_numpy(batch.simulate_missions(stacked, cmap, weights, cfg))
+    # over different maps padded to a common shape, as a flat early-exit batch
+    bigger = make_clearance_map(room_scenario().grid.with_occupancy(np.zeros((12, 18))))
+    common = (bigger.field.shape[0] + 4, bigger.field.shape[1] + 4)  # pads all four
+    cmaps = stack_clearance_maps([cmap, cmap, cmap, bigger], shape=common)
+    flat_specs = jax.tree.map(lambda a: np.concatenate([a, a]), stacked)
+    flat_w = jax.tree.map(lambda a: np.repeat(a, 2), weights)
+    fmet, ftraj, _ = batch.simulate_flat(
+        flat_specs, cmaps, flat_w, cfg, per_robot_map=True, chunk=200
+    )
+    for (i, j), (m, tr) in singles.items():
+        np.testing.assert_allclose(traj[i, j], tr, rtol=1e-5, atol=1e-5)
+        assert int(met.reason[i, j]) == int(m.reason)
+        assert int(met.steps[i, j]) == int(m.steps)
+        k = 2 * i + j
+        if k < 3:  # the fourth flat mission runs on the empty map
+            np.testing.assert_allclose(ftraj[k], tr, rtol=1e-5, atol=1e-5)
+            assert int(fmet.steps[k]) == int(m.steps)
+    assert int(fmet.reason[3]) in range(len(REASONS) - 1)
+
+
+def test_map_episodes_equals_a_loop_with_shared_or_stacked_maps():
+    def fn(weights, episode, cmap, scale):
+        return scale * weights.heading * jnp.sum(episode) + cmap.field[0, 0]
+
+    w = presets.paper_weights()
+    episodes = jnp.arange(12.0).reshape(4, 3)
+    cm = make_clearance_map(make_grid(np.zeros((3, 3))))
+    shared = batch.map_episodes(fn, w, episodes, cm, 2.0)
+    cms = stack_clearance_maps([cm] * 4)
+    offsets = np.arange(4.0, dtype=np.float32)[:, None, None]
+    cms = cms._replace(field=cms.field + offsets)
+    stacked = batch.map_episodes(fn, w, episodes, cms, 2.0, per_episode_map=True)
+    for k in range(4):
+        assert float(shared[k]) == pytest.approx(float(fn(w, episodes[k], cm, 2.0)))
+        one = cms._replace(field=cms.field[k])
+        assert float(stacked[k]) == pytest.approx(float(fn(w, episodes[k], one, 2.0)))

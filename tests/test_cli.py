@@ -11,10 +11,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jaxnav import astar
 from jaxnav.cli import main
-from jaxnav.grid import make_grid
-from jaxnav.mapio import builtin_map, read_scen, write_movingai_map
+from jaxnav.maps.builtin import builtin_map
+from jaxnav.maps.formats import write_movingai_map
+from jaxnav.maps.grid import make_grid
+from jaxnav.planning import astar
+from jaxnav.planning.route import planner_options
+from jaxnav.planning.scen import read_scen
 
 
 def _one_error_line(capsys) -> str:
@@ -71,7 +74,7 @@ def test_plan_on_a_builtin_map_prints_a_readable_summary(capsys):
     assert main(["plan", "paper_15x15", "--start", "0,14", "--goal", "14,0"]) == 0
     out = capsys.readouterr().out
     want = astar.plan(
-        builtin_map("paper_15x15"), (14, 0), (0, 14), astar.planner_options("improved")
+        builtin_map("paper_15x15"), (14, 0), (0, 14), planner_options("improved")
     )
     assert "planner  improved" in out
     assert f"length   {want.length:.6f} m" in out

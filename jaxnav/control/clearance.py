@@ -1,8 +1,9 @@
-"""Static-obstacle lookups for the DWA: the padded clearance field and a bilinear
-lookup written for XLA:CPU, plus :func:`materialize` (compute once, never fuse).
+"""Static-obstacle lookups for the DWA (JAX): the bilinear clearance lookup written
+for XLA:CPU, and :func:`materialize` (compute once, never fuse).
 
-:func:`jaxnav.dwa.lookup_clearance` and :func:`jaxnav.dwa.make_clearance_map` are
-re-exported from :mod:`jaxnav.dwa`.
+The field itself is built on the NumPy side
+(:func:`jaxnav.maps.clearance.make_clearance_map`); :func:`lookup_clearance` reads it
+as :func:`jaxnav.maps.clearance.bilinear` does, in float32.
 """
 
 from __future__ import annotations
@@ -11,10 +12,9 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from jaxnav.grid import GridMap, clearance_field
 from jaxnav.types import ClearanceMap
 
-__all__ = ["make_clearance_map", "lookup_clearance", "bilinear", "materialize"]
+__all__ = ["lookup_clearance", "bilinear", "materialize"]
 
 # float32 n in [0, 2**23) -> uint32 n exactly: bits(n + 2**23) - bits(2**23)
 _MAGIC = np.float32(2.0**23)
@@ -23,55 +23,13 @@ _MAGIC_LIMIT = 2**23
 _LOWEST = np.float32(-3e38)  # finite stand-in for -inf
 
 
-def make_clearance_map(grid: GridMap, max_cell: float = 0.25) -> ClearanceMap:
-    """Convert a grid into the static-obstacle field used by the DWA.
-
-    Bilinear interpolation of the exact distance field between cell centres reads
-    too high near convex obstacle corners, by up to about 0.3 field cells (0.3 m on a
-    1 m grid, more than the paper's 0.2 m safety distance). So the grid is first
-    subdivided into ``f x f`` sub-cells, ``f = ceil(res / max_cell)``, and
-    :func:`jaxnav.grid.clearance_field` is taken on that finer grid (it is exact at
-    every sub-cell centre): the over-read is then at most about ``0.3 * max_cell``.
-
-    The field is padded by one ring of cells whose value is one cell below the
-    neighbouring edge cell (at most ``-res_f / 2``), so bilinear lookups cross zero at
-    the map border and everything outside the map reads as blocked; the origin moves
-    out by one field cell accordingly.
-
-    Args:
-        grid: the occupancy grid.
-        max_cell: [m] largest field cell; grids at or below it are used as they are.
-
-    Returns:
-        A :class:`ClearanceMap` of float32 jax arrays, field
-        ``[f rows + 2, f cols + 2]`` at resolution ``res / f``.
-    """
-    if not max_cell > 0:
-        raise ValueError(f"make_clearance_map: max_cell must be > 0, got {max_cell!r}")
-    factor = max(1, int(np.ceil(grid.resolution / max_cell - 1e-9)))
-    if factor > 1:
-        fine = np.repeat(np.repeat(grid.occupied, factor, axis=0), factor, axis=1)
-        grid = GridMap(fine, grid.resolution / factor, grid.origin, grid.y_down)
-    field = clearance_field(grid)
-    res = grid.resolution
-    padded = np.pad(field, 1, mode="edge")
-    ring = np.ones(padded.shape, dtype=bool)
-    ring[1:-1, 1:-1] = False
-    padded[ring] = np.minimum(padded[ring] - res, -0.5 * res)
-    origin = np.asarray(grid.origin, dtype=np.float64) - res
-    return ClearanceMap(
-        field=jnp.asarray(padded, dtype=jnp.float32),
-        origin=jnp.asarray(origin, dtype=jnp.float32),
-        resolution=jnp.asarray(res, dtype=jnp.float32),
-    )
-
-
 def lookup_clearance(cmap: ClearanceMap, xy):
     """Bilinear clearance [m] at world points ``xy`` f32[..., 2] -> f32[...].
 
     Interpolates between cell centres; points beyond the outermost centres take the
-    edge value (negative for a map from :func:`make_clearance_map`). The field must
-    have at least 2 rows and 2 columns.
+    edge value (negative for a map from
+    :func:`~jaxnav.maps.clearance.make_clearance_map`). The field must have at least
+    2 rows and 2 columns.
     """
     return bilinear(cmap, xy[..., 0], xy[..., 1])
 

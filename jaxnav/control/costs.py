@@ -12,9 +12,10 @@ better, all finite):
 * ``Dist``: Fox et al.'s ``dist(v, w)``, the arc length along the sample's
   curvature ``w / v`` to the last point before the first one closer than the safety
   distance to an obstacle, over the common look-ahead ``L = v_max T``
-  (``DWAInfo.arc_dist``, see :mod:`jaxnav.dwa`), capped at ``robot.clearance_cap``
-  [m] so that far-away obstacles stop mattering. Arcs that miss an obstacle score
-  high, arcs into it low, whatever the speed.
+  (``DWAInfo.arc_dist``, see :func:`jaxnav.control.dwa.select_control`), capped at
+  ``robot.clearance_cap`` [m] so that far-away obstacles stop mattering. Arcs that
+  miss an obstacle score high, arcs into it low, whatever the speed (why not the
+  clearance of a fixed-time rollout: docs/notes.md).
 * ``Head_smooth``: ``1 / (1 + d)`` in ``(0, 1]`` with ``d`` [m] the minimum distance
   from the arc points reached within the horizon and the pose at ``T`` to the
   target (the current key node): smooth, positive, closer is better.
@@ -23,12 +24,6 @@ Normalisation runs over the admissible samples only; inadmissible samples get
 normalised terms 0. ``"sum"`` (Fox et al., default) divides each term by its sum, which
 presumes non-negative terms (true for ``v_min >= 0``); ``"minmax"`` maps each term's
 admissible range to ``[0, 1]``. A zero sum or range gives 0 for that term, never NaN.
-
-History: Dist used to be the minimum clearance gap over the fixed-*time* rollout.
-For a robot approaching an obstacle a slower sample (a shorter rollout) then always
-had the larger Dist, while turning within one window barely changed it, so with the
-paper's weights (gamma 0.5 > beta 0.1) the DWA crept up to ``gap = safety`` and
-stalled facing the obstacle. Fox's arc distance has no such speed bias.
 """
 
 from __future__ import annotations
@@ -39,6 +34,7 @@ from jaxnav.types import RobotParams, Weights
 
 __all__ = [
     "TERM_NAMES",
+    "abs_angle",
     "heading_term",
     "velocity_term",
     "clearance_term",
@@ -58,8 +54,7 @@ def abs_angle(y, x):
 
     Cephes' single-precision ``atanf`` (range reduction to ``|t| <= tan(pi / 8)`` and a
     degree-9 odd polynomial) in plain arithmetic and selects: XLA:CPU emits
-    ``jnp.arctan2`` as scalar code (about 25 ns per call on this CPU) while this
-    vectorises. ``(0, 0)`` gives 0.
+    ``jnp.arctan2`` as scalar code while this vectorises. ``(0, 0)`` gives 0.
     """
     ay, ax = jnp.abs(y), jnp.abs(x)
     hi = jnp.maximum(ax, ay)
@@ -106,7 +101,7 @@ def smooth_term(d_min):
 
     Args:
         d_min: f32[N] minimum distance [m] from the sample's horizon points (see
-            :mod:`jaxnav.dwa`) to the target (the current key node).
+            :mod:`jaxnav.control.dwa`) to the target (the current key node).
 
     Returns:
         f32[N] in ``(0, 1]``.

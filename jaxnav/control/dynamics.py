@@ -99,7 +99,7 @@ def dynamic_window(state: State, robot: RobotParams, cfg: DWAConfig):
     Returns:
         ``(lo, hi)``, each f32[2] ``[v, w]``. If the current velocity lies so far
         outside the limits that the intersection is empty, ``lo > hi`` in that
-        component; :func:`jaxnav.dwa.sample_controls` then masks every sample.
+        component; :func:`jaxnav.control.dwa.sample_controls` then masks every sample.
     """
     v, w = state.vel[0], state.vel[1]
     dv = robot.acc_v * cfg.dt

@@ -1,13 +1,14 @@
 """A plain NumPy DWA step for one robot: the test oracle and the benchmark baseline.
 
-It implements the semantics documented in :mod:`jaxnav.dwa` and :mod:`jaxnav.costs`
-independently (no shared code, float64, loops over samples and arc points with
-``np.sin``/``np.cos`` at every point), in the style of PythonRobotics'
+It implements the semantics of :func:`jaxnav.control.dwa.select_control` and
+:mod:`jaxnav.control.costs` independently of the JAX code (float64, loops over
+samples and arc points with trig at every point), in the style of PythonRobotics'
 ``dwa_control``: each sample is scored at ``M = cfg.horizon`` points along its
 curvature ``w / v`` at arc lengths ``k L / M`` (``L = v_max T``); the horizon gap
 covers the points within ``v T`` and the pose at ``T``; Fox's dist is the arc length
-of the last point before the first one closer than the safety distance.
-Inputs are the same pytrees as the JAX side, holding NumPy or JAX arrays.
+of the last point before the first one closer than the safety distance. Static
+clearance is :func:`jaxnav.maps.clearance.bilinear`. Inputs are the same pytrees as
+the JAX side, holding NumPy or JAX arrays. NumPy only (no jax).
 """
 
 from __future__ import annotations
@@ -17,7 +18,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["ReferenceResult", "select_control"]
+from jaxnav.maps.clearance import bilinear
+
+__all__ = ["ReferenceResult", "select_control", "trajectory", "arc_points"]
 
 
 class ReferenceResult(NamedTuple):
@@ -54,7 +57,7 @@ def _window_samples(v, w, robot, cfg):
     return [(a, b) for a in vs for b in ws], ok
 
 
-def _trajectory(x, y, th, v, w, cfg):
+def trajectory(x, y, th, v, w, cfg):
     """Poses at t = dt .. T dt, exact arcs evaluated with trig at every step."""
     out = []
     for k in range(1, cfg.horizon + 1):
@@ -69,25 +72,11 @@ def _trajectory(x, y, th, v, w, cfg):
     return np.array(out)
 
 
-def _clearance(field, origin, res, px, py):
-    """Bilinear lookup between cell centres, clamped at the outermost centres."""
-    rows, cols = field.shape
-    u = (px - origin[0]) / res - 0.5
-    s = (py - origin[1]) / res - 0.5
-    c0 = min(max(math.floor(u), 0), cols - 2)
-    r0 = min(max(math.floor(s), 0), rows - 2)
-    fu = min(max(u - c0, 0.0), 1.0)
-    fs = min(max(s - r0, 0.0), 1.0)
-    f00, f01 = field[r0, c0], field[r0, c0 + 1]
-    f10, f11 = field[r0 + 1, c0], field[r0 + 1, c0 + 1]
-    return (1 - fs) * ((1 - fu) * f00 + fu * f01) + fs * ((1 - fu) * f10 + fu * f11)
-
-
 _V_EPS = 1e-6  # [m/s] rotation in place at or below
 _H_TOL = 1e-4  # [ds] horizon mask tolerance
 
 
-def _arc_points(x, y, th, v, w, look_ahead, m):
+def arc_points(x, y, th, v, w, look_ahead, m):
     """Points at arc lengths k L / m, k = 1..m, on the curvature w / v."""
     out = []
     for k in range(1, m + 1):
@@ -109,7 +98,8 @@ def _arc_points(x, y, th, v, w, look_ahead, m):
 
 
 class _Scene:
-    """Obstacles as float64 NumPy; ``gap(px, py, t)`` the robot disc's gap [m]."""
+    """Obstacles as float64 NumPy; ``gaps(points, times)`` the robot disc's gap [m]
+    at each point ``(x, y)`` at its time ``t``."""
 
     def __init__(self, cmap, obstacles, robot):
         self.field = np.asarray(cmap.field, dtype=np.float64)
@@ -121,13 +111,17 @@ class _Scene:
         self.active = np.asarray(obstacles.active, dtype=bool)
         self.radius = _f(robot.radius)
 
-    def gap(self, px, py, t):
-        best = _clearance(self.field, self.origin, self.res, px, py)
-        for j in range(len(self.orad)):
-            if self.active[j]:
-                ox, oy = self.oxy[j] + self.ovel[j] * t
-                best = min(best, math.hypot(px - ox, py - oy) - self.orad[j])
-        return best - self.radius
+    def gaps(self, points, times) -> list[float]:
+        xy = np.asarray(points, dtype=np.float64)
+        static = bilinear(self.field, self.origin, self.res, xy[:, 0], xy[:, 1])
+        out = []
+        for (px, py), t, best in zip(points, times, static.tolist(), strict=True):
+            for j in range(len(self.orad)):
+                if self.active[j]:
+                    ox, oy = self.oxy[j] + self.ovel[j] * t
+                    best = min(best, math.hypot(px - ox, py - oy) - self.orad[j])
+            out.append(best - self.radius)
+        return out
 
 
 def _normalize(raw, adm, mode):
@@ -148,7 +142,7 @@ def _normalize(raw, adm, mode):
 
 
 def select_control(state, target, obstacles, cmap, weights, robot, cfg):
-    """One DWA step (same arguments as :func:`jaxnav.dwa.select_control`)."""
+    """One DWA step (same arguments as :func:`jaxnav.control.dwa.select_control`)."""
     x, y, th = (float(a) for a in np.asarray(state.pose, dtype=np.float64))
     v0, w0 = (float(a) for a in np.asarray(state.vel, dtype=np.float64))
     tx, ty = (float(a) for a in np.asarray(target, dtype=np.float64))
@@ -166,16 +160,18 @@ def select_control(state, target, obstacles, cmap, weights, robot, cfg):
     arc_gaps = np.zeros((n, m))
     trajs = []
     for i, (v, w) in enumerate(samples):
-        traj = _trajectory(x, y, th, v, w, cfg)
+        traj = trajectory(x, y, th, v, w, cfg)
         trajs.append(traj)
         fx, fy, fth = traj[-1]
-        gap = scene.gap(fx, fy, t_end)  # the pose at the horizon
-        d_min = math.hypot(fx - tx, fy - ty)
+        points = arc_points(x, y, th, v, w, look_ahead, m)
+        times = [
+            min((k + 1) * look_ahead / m / v, t_end) if v > _V_EPS else t_end
+            for k in range(m)
+        ]
+        gap, *point_gaps = scene.gaps([(fx, fy), *points], [t_end, *times])
+        d_min = math.hypot(fx - tx, fy - ty)  # gap and d_min: the pose at the horizon
         dist, hit = look_ahead, False
-        for k, (px, py) in enumerate(_arc_points(x, y, th, v, w, look_ahead, m)):
-            s = (k + 1) * look_ahead / m
-            t = min(s / v, t_end) if v > _V_EPS else t_end
-            g = scene.gap(px, py, t)
+        for k, ((px, py), g) in enumerate(zip(points, point_gaps, strict=True)):
             arc_gaps[i, k] = g
             if g < safety and not hit:  # the first point too close
                 dist, hit = k * look_ahead / m, True  # arc length of the one before

@@ -1,5 +1,6 @@
-"""The seeded random-scenario study: scenario generation, disc placement and the
-classification of failures (NumPy side; the missions run in :mod:`jaxnav.batch`).
+"""The seeded random-scenario suite: scenario generation, disc placement, the
+classification of failures, and the three-method study run on it
+(:func:`random_study`, part of ``jaxnav reproduce``).
 
 Scenarios: ``size x size`` random maps at ``density`` (start and goal >= 15 m apart,
 4-connected), 4 pop-up discs of 0.3 m on or near the improved A* path, half of them
@@ -24,39 +25,83 @@ configuration space on a 0.1 m raster (no local planner can pass; there is no
 replanning), so its "stuck" is unavoidable. A collision is attributed to the map, a
 resting disc, or a moving disc, and flagged when the robot was (nearly) at rest,
 i.e. hit by a moving disc it could not escape at 0.2 m/s^2.
+
+The study (:func:`random_study`): three methods on the same scenarios, traditional
+A* + traditional DWA (phi = 0, the traditional path's key nodes as targets), improved
+A* + traditional DWA, and the fusion (improved A* + Head_smooth, phi > 0), all
+missions in one flat batch (:func:`jaxnav.batch.simulate_list`).
 """
 
 from __future__ import annotations
 
+import sys
+import time
+
 import numpy as np
 from scipy import ndimage
+from tqdm import tqdm
+
+from jaxnav.batch import simulate_list
+from jaxnav.experiments.scenario import ObstacleSpec
+from jaxnav.experiments.tables import (
+    common_successes,
+    mean_of,
+    metric_rows,
+    outcome_rates,
+)
+from jaxnav.maps.clearance import bilinear, make_clearance_map
+from jaxnav.maps.grid import clearance_field
+from jaxnav.maps.random import random_map
+from jaxnav.mission.spec import MissionConfig, make_params, make_spec
+from jaxnav.planning.geometry import arc_lengths
+from jaxnav.planning.route import global_plan
+from jaxnav.presets import PAPER_ROBOT, PAPER_WEIGHTS, paper_robot
+from jaxnav.types import Weights
 
 __all__ = [
     "DISC_RADIUS",
     "TRIGGER",
+    "DENSITY",
+    "METHODS",
     "study_scenario",
     "study_scenarios",
     "blocked",
     "collision_kind",
+    "random_study",
 ]
 
 DISC_RADIUS = 0.3  # [m]
 TRIGGER = 3.0  # [m] robot-to-spawn distance at which a disc appears
+DENSITY = 0.1  # obstacle fraction of the study's maps (why not 20 %: docs/notes.md)
+METHODS = (
+    "traditional A* + traditional DWA",
+    "improved A* + traditional DWA",
+    "fusion (improved A* + Head_smooth)",
+)
+_METHOD_SETUP = (("traditional", 0.0), ("improved", 0.0), ("improved", 1.0))
 _RASTER = 0.1  # [m] raster of the configuration-space checks
+_MISSION_FIELDS = (
+    "reason",
+    "time_s",
+    "path_length",
+    "mean_abs_dw",
+    "max_abs_dw",
+    "mean_abs_curvature",
+    "min_clearance",
+    "turns",
+)
 
 
 def _static_clearance(grid, xy):
-    """Bilinear :func:`jaxnav.grid.clearance_field` [m] at points ``xy`` [..., 2]."""
-    from jaxnav.grid import clearance_field
-
+    """Bilinear :func:`jaxnav.maps.grid.clearance_field` [m] at points ``xy``
+    [..., 2]; -1 outside the map."""
     field = clearance_field(grid).astype(np.float64)
     res, (ox, oy) = grid.resolution, grid.origin
+    val = bilinear(field, grid.origin, res, xy[..., 0], xy[..., 1])
     u = (xy[..., 0] - ox) / res - 0.5
     s = (xy[..., 1] - oy) / res - 0.5
-    coords = [s.ravel(), u.ravel()]
-    val = ndimage.map_coordinates(field, coords, order=1, mode="nearest")
     inside = (u >= -0.5) & (u <= grid.cols - 0.5) & (s >= -0.5) & (s <= grid.rows - 0.5)
-    return np.where(inside, val.reshape(u.shape), -1.0)
+    return np.where(inside, val, -1.0)
 
 
 def blocked(grid, start_xy, goal_xy, discs, need: float) -> bool:
@@ -92,33 +137,32 @@ def blocked(grid, start_xy, goal_xy, discs, need: float) -> bool:
     return a == 0 or a != b
 
 
-def _arc_length(path):
-    return np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
-
-
-def study_scenario(seed, size=30, density=0.1, n_obstacles=4, placement="passable",
-                   robot_radius=0.2, safety=0.2):  # fmt: skip
+def study_scenario(
+    seed,
+    size=30,
+    density=0.1,
+    n_obstacles=4,
+    placement="passable",
+    robot_radius=PAPER_ROBOT.radius,
+    safety=PAPER_ROBOT.safety,
+):
     """One seeded random scenario: ``(grid, start, goal, obstacles)`` or ``None``.
 
     ``None`` when the map draw fails, A* fails, or (``"passable"``) not every disc
     finds an admissible spot within 50 draws. See the module docstring.
     """
-    from jaxnav import mapio, mission
-    from jaxnav.scenario import ObstacleSpec
-
     rng = np.random.default_rng(seed)
     for _ in range(20):
         s, g = rng.integers(1, size - 1, (2, 2))
         if np.hypot(*(s - g)) >= 15:
             break
     try:
-        grid = mapio.random_map(size, size, density, seed, tuple(s), tuple(g),
-                                connect=True)  # fmt: skip
+        grid = random_map(size, size, density, seed, tuple(s), tuple(g), connect=True)
     except ValueError:
         return None
     start = (s[1] + 0.5, s[0] + 0.5, rng.uniform(-np.pi, np.pi))
     goal = (g[1] + 0.5, g[0] + 0.5)
-    _, plan = mission.global_plan(grid, start[:2], goal, "improved", robot_radius)
+    _, plan = global_plan(grid, start[:2], goal, "improved", robot_radius)
     if plan is None or not plan.success:
         return None
     path = plan.xy
@@ -127,15 +171,14 @@ def study_scenario(seed, size=30, density=0.1, n_obstacles=4, placement="passabl
     if placement == "legacy":
         for frac in np.sort(rng.uniform(0.2, 0.85, n_obstacles)):
             x, y = path[int(frac * (len(path) - 1))] + rng.normal(0.0, 0.25, 2)
-            obstacles.append(_disc(rng, x, y, ObstacleSpec))
+            obstacles.append(_disc(rng, x, y))
         return grid, start, goal, obstacles
     if placement != "passable":
         raise ValueError(f"study_scenario: unknown placement {placement!r}")
     # dense samples along the path, beyond the reach of the robot at the start
-    arc = _arc_length(path)
+    arc = arc_lengths(path)
     fine = np.linspace(0.0, arc[-1], max(2, int(arc[-1] / 0.1)))
-    pts = np.stack([np.interp(fine, arc, path[:, 0]), np.interp(fine, arc, path[:, 1])],
-                   -1)  # fmt: skip
+    pts = np.stack([np.interp(fine, arc, path[:, i]) for i in (0, 1)], -1)
     lo = max(0.2 * arc[-1], TRIGGER + DISC_RADIUS + robot_radius)
     hi = min(0.85 * arc[-1], arc[-1] - DISC_RADIUS - robot_radius - 1.0)
     for _ in range(n_obstacles):
@@ -146,7 +189,7 @@ def study_scenario(seed, size=30, density=0.1, n_obstacles=4, placement="passabl
             ok &= np.hypot(x - start[0], y - start[1]) >= TRIGGER
             discs = [(o.x, o.y, o.radius) for o in obstacles] + [(x, y, DISC_RADIUS)]
             if ok and not blocked(grid, start[:2], goal, discs, need):
-                obstacles.append(_disc(rng, x, y, ObstacleSpec))
+                obstacles.append(_disc(rng, x, y))
                 break
         else:
             return None
@@ -167,11 +210,11 @@ def study_scenarios(n: int, first_seed: int = 0, **kwargs):
         seed += 1
 
 
-def _disc(rng, x, y, obstacle_spec):
+def _disc(rng, x, y) -> ObstacleSpec:
     speed = rng.uniform(0.1, 0.2) if rng.random() < 0.5 else 0.0
     ang = rng.uniform(-np.pi, np.pi)
-    return obstacle_spec(float(x), float(y), DISC_RADIUS, speed * np.cos(ang),
-                         speed * np.sin(ang), np.inf, TRIGGER)  # fmt: skip
+    vx, vy = speed * np.cos(ang), speed * np.sin(ang)
+    return ObstacleSpec(float(x), float(y), DISC_RADIUS, vx, vy, np.inf, TRIGGER)
 
 
 def collision_kind(grid, obstacles, t_on, pose_v, t, robot_radius) -> dict:
@@ -179,7 +222,8 @@ def collision_kind(grid, obstacles, t_on, pose_v, t, robot_radius) -> dict:
 
     Args:
         grid: the map.
-        obstacles: the scenario's :class:`~jaxnav.scenario.ObstacleSpec` items.
+        obstacles: the scenario's
+            :class:`~jaxnav.experiments.scenario.ObstacleSpec` items.
         t_on: f[n] activation times [s] (``>= 1e8``: never active).
         pose_v: ``[x, y, theta, v, w]`` of the robot at the collision.
         t: [s] collision time.
@@ -200,5 +244,125 @@ def collision_kind(grid, obstacles, t_on, pose_v, t, robot_radius) -> dict:
         if gap < best:
             moving = o.vx != 0.0 or o.vy != 0.0
             best, hit, age = gap, "moving disc" if moving else "resting disc", t - ton
-    return {"hit": hit, "robot_at_rest": bool(abs(pose_v[3]) < 0.05),
-            "disc_age_s": float(age)}  # fmt: skip
+    at_rest = bool(abs(pose_v[3]) < 0.05)
+    return {"hit": hit, "robot_at_rest": at_rest, "disc_age_s": float(age)}
+
+
+def random_study(
+    n: int = 200,
+    seed: int = 0,
+    max_steps: int = 1200,
+    progress=True,
+    density=None,
+    placement: str = "passable",
+):
+    """The >= 200-scenario statistics (module docstring): 30x30 maps at ``density``
+    (default :data:`DENSITY`) obstacle fraction, start and goal >= 15 m apart, 4
+    discs of 0.3 m that pop up 3 m ahead of the robot, placed by ``placement``.
+
+    Returns:
+        ``(rows, summary, info)``: one dict per mission (with ``blocked``: the discs
+        cut every route, and for collisions what was hit), one per method, and the
+        settings used.
+    """
+    cfg = MissionConfig(max_steps=max_steps, max_key_nodes=64)
+    robot = paper_robot()
+    params = make_params(max_time=max_steps * cfg.dwa.dt)
+    a, b, c, phi = PAPER_WEIGHTS
+    density = DENSITY if density is None else density
+    need = float(robot.radius + robot.safety)
+    specs, cmaps, weights, meta, scenarios = [], [], [], [], {}
+    last = seed - 1
+    bar = tqdm(total=n, desc="random scenarios", disable=not progress, file=sys.stderr)
+    for s, grid, start, goal, obs in study_scenarios(
+        n, seed, density=density, placement=placement
+    ):
+        last = s
+        cut = blocked(grid, start[:2], goal, [(o.x, o.y, o.radius) for o in obs], need)
+        scenarios[s] = (grid, obs)
+        cm = make_clearance_map(grid)
+        margin = PAPER_ROBOT.radius  # line-of-sight clearance of the key nodes
+        for method, (planner, use_phi) in zip(METHODS, _METHOD_SETUP, strict=True):
+            targets, plan = global_plan(grid, start[:2], goal, planner, margin)
+            specs.append(make_spec(start, goal, targets, obs, robot, params, cfg))
+            cmaps.append(cm)
+            weights.append(Weights(*np.float32([a, b, c, phi * use_phi])))
+            meta.append(
+                {
+                    "seed": s,
+                    "method": method,
+                    "plan_length": plan.length,
+                    "plan_turns": plan.turns,
+                    "blocked": cut,
+                }
+            )
+        bar.update(1)
+    bar.close()
+    t0 = time.perf_counter()
+    met, traj, steps_run = simulate_list(specs, cmaps, weights, cfg, chunk=150)
+    wall = time.perf_counter() - t0
+    rows = []
+    outcomes = metric_rows(met, _MISSION_FIELDS)
+    for k, (info, m) in enumerate(zip(meta, outcomes, strict=True)):
+        row = {**info, **m, "hit": "", "robot_at_rest": "", "disc_age_s": float("nan")}
+        if row["reason"] == "collision":
+            grid, obs = scenarios[info["seed"]]
+            st = int(met.steps[k])
+            t_hit = st * cfg.dwa.dt
+            kind = collision_kind(
+                grid, obs, met.obs_t_on[k], traj[k, st], t_hit, float(robot.radius)
+            )
+            row.update(kind)
+        rows.append(row)
+    info = {
+        "n_scenarios": n,
+        "first_seed": seed,
+        "seeds_tried": last - seed + 1,
+        "max_steps": max_steps,
+        "dt": cfg.dwa.dt,
+        "weights": tuple(PAPER_WEIGHTS),
+        "density": density,
+        "placement": placement,
+        "missions": len(rows),
+        "scan_steps_run": steps_run,
+        "batch_wall_s": wall,
+    }
+    return rows, _summary(rows), info
+
+
+def _summary(rows: list[dict]) -> list[dict]:
+    """Per method: outcome rates, blocked scenarios, and means over the scenarios
+    all methods solved (``_common``) and over the method's own successes."""
+    ok_all = common_successes(rows)
+    out = []
+    for name in METHODS:
+        rs = [r for r in rows if r["method"] == name]
+        succ = [r for r in rs if r["reason"] == "success"]
+        common = [r for r in succ if r["seed"] in ok_all]
+        n = len(rs)
+        out.append(
+            {
+                "method": name,
+                "n": n,
+                **outcome_rates([r["reason"] for r in rs]),
+                "blocked_rate": sum(r["blocked"] for r in rs) / n,
+                "stuck_blocked_rate": sum(
+                    r["reason"] == "stuck" and r["blocked"] for r in rs
+                )
+                / n,
+                "success_rate_unblocked": len([r for r in succ if not r["blocked"]])
+                / max(1, sum(not r["blocked"] for r in rs)),
+                "collisions_at_rest": sum(
+                    r["reason"] == "collision" and r["robot_at_rest"] is True
+                    for r in rs
+                ),
+                "n_common_success": len(common),
+                "time_s_common": mean_of([r["time_s"] for r in common]),
+                "path_length_common": mean_of([r["path_length"] for r in common]),
+                "mean_abs_dw_common": mean_of([r["mean_abs_dw"] for r in common]),
+                "curvature_common": mean_of([r["mean_abs_curvature"] for r in common]),
+                "time_s_success": mean_of([r["time_s"] for r in succ]),
+                "path_length_success": mean_of([r["path_length"] for r in succ]),
+            }
+        )
+    return out

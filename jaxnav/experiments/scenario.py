@@ -42,22 +42,26 @@ unknown keys are errors)::
 An obstacle is active from the first step at which ``t >= appear_at`` or the robot is
 within ``trigger`` of it, and then stays active, moving at (vx, vy) from (x, y).
 
-Coordinates are world metres in the map's convention (:mod:`jaxnav.grid`). Every error
-is a :class:`ScenarioError` naming the file, the key (``obstacles[2].vx``) and the
-value.
+Coordinates are world metres in the map's convention (:mod:`jaxnav.maps.grid`).
+Every error is a :class:`~jaxnav.experiments.config.ScenarioError` naming the file,
+the key (``obstacles[2].vx``) and the value. Parsing imports no jax.
 """
 
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from jaxnav import grid as gridmod
-from jaxnav.types import RobotParams, Weights
+from jaxnav import presets
+from jaxnav.experiments.config import ScenarioError, Validator, read_toml
+from jaxnav.maps import grid as gridmod
+from jaxnav.maps.builtin import load_map
+from jaxnav.maps.formats import rows_to_grid
+from jaxnav.planning.route import PLANNER_KINDS
+from jaxnav.types import RobotParams, Weights, float32_leaves
 
 __all__ = [
     "ScenarioError",
@@ -67,12 +71,12 @@ __all__ = [
     "parse_scenario",
     "ROBOT_FIELDS",
     "WEIGHT_FIELDS",
-    "PLANNERS",
+    "BUILTIN_SCENARIOS",
 ]
 
 ROBOT_FIELDS = RobotParams._fields
 WEIGHT_FIELDS = Weights._fields
-PLANNERS = ("traditional", "improved", "none")
+BUILTIN_SCENARIOS = Path(__file__).parent.parent / "scenarios"  # jaxnav/scenarios
 
 _SECTIONS = ("map", "start", "goal", "robot", "weights", "planner", "obstacles")
 _PLANNER_DEFAULTS = {
@@ -87,17 +91,13 @@ _PLANNER_DEFAULTS = {
 _OBSTACLE_KEYS = ("x", "y", "radius", "vx", "vy", "appear_at", "trigger")
 
 
-class ScenarioError(ValueError):
-    """A scenario file or dict is malformed; the message names file, key and value."""
-
-
 @dataclass(frozen=True)
 class ObstacleSpec:
     """One dynamic disc obstacle (world metres, seconds)."""
 
     x: float
     y: float
-    radius: float = 0.3
+    radius: float = presets.PAPER_OBSTACLE_RADIUS
     vx: float = 0.0
     vy: float = 0.0
     appear_at: float = 0.0  # [s] active from this time (inf: only by trigger)
@@ -127,11 +127,11 @@ class Scenario:
 
     def robot_params(self) -> RobotParams:
         """The robot limits as float32 NumPy scalars (pytree leaves)."""
-        return RobotParams(*(np.float32(v) for v in self.robot))
+        return float32_leaves(self.robot)
 
     def weight_params(self) -> Weights:
         """The weights as float32 NumPy scalars (pytree leaves)."""
-        return Weights(*(np.float32(v) for v in self.weights))
+        return float32_leaves(self.weights)
 
     def to_dict(self) -> dict:
         """The resolved scenario as plain data (for reports)."""
@@ -165,19 +165,14 @@ def load_scenario(path) -> Scenario:
     """
     path = Path(path)
     if not path.is_file():
-        builtin = Path(__file__).parent / "scenarios" / path.name
+        builtin = BUILTIN_SCENARIOS / path.name
         if builtin.suffix != ".toml":
             builtin = builtin.with_suffix(".toml")
         if path.parent == Path(".") and builtin.is_file():
             path = builtin
         else:
             raise ScenarioError(f"{path}: scenario file not found")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: invalid TOML: {exc}") from None
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(f"{path}: not UTF-8 text: {exc}") from None
+    _, data = read_toml(path, "scenario")
     return parse_scenario(data, source=str(path), base_dir=path.parent)
 
 
@@ -189,9 +184,7 @@ def parse_scenario(data: dict, source: str = "<dict>", base_dir=None) -> Scenari
         source: name used in error messages (the file path).
         base_dir: directory map files are relative to (default: current directory).
     """
-    from jaxnav import presets  # JAX side; imported here to keep parsing light
-
-    ctx = _Ctx(source)
+    ctx = Validator(source)
     ctx.table(data, "", _SECTIONS)
     grid, map_ref = _parse_map(ctx, data.get("map"), base_dir)
 
@@ -240,8 +233,8 @@ def parse_scenario(data: dict, source: str = "<dict>", base_dir=None) -> Scenari
     planner_t = ctx.section(data, "planner")
     ctx.table(planner_t, "planner", tuple(_PLANNER_DEFAULTS))
     planner = planner_t.get("global", _PLANNER_DEFAULTS["global"])
-    if planner not in PLANNERS:
-        ctx.fail("planner.global", planner, f"must be one of {PLANNERS}")
+    if planner not in PLANNER_KINDS:
+        ctx.fail("planner.global", planner, f"must be one of {PLANNER_KINDS}")
     opts = {
         k: ctx.number(planner_t, "planner", k, d)
         for k, d in _PLANNER_DEFAULTS.items()
@@ -271,50 +264,7 @@ def parse_scenario(data: dict, source: str = "<dict>", base_dir=None) -> Scenari
     )
 
 
-class _Ctx:
-    """Error reporting and typed lookups bound to one source."""
-
-    def __init__(self, source: str):
-        self.source = source
-
-    def fail(self, key: str, value, why: str):
-        raise ScenarioError(f"{self.source}: {key} = {value!r}: {why}")
-
-    def table(self, t, name: str, allowed):
-        if not isinstance(t, dict):
-            self.fail(name or "<top>", t, "must be a table")
-        for k in t:
-            if k not in allowed:
-                full = f"{name}.{k}" if name else k
-                self.fail(full, t[k], f"unknown key (allowed: {', '.join(allowed)})")
-
-    def section(self, data: dict, name: str, required: bool = False) -> dict:
-        if name not in data:
-            if required:
-                raise ScenarioError(f"{self.source}: [{name}] section is missing")
-            return {}
-        t = data[name]
-        if not isinstance(t, dict):
-            self.fail(name, t, "must be a table")
-        return t
-
-    def number(self, t: dict, name: str, key: str, default=None) -> float:
-        full = f"{name}.{key}"
-        if key not in t:
-            if default is None:
-                raise ScenarioError(f"{self.source}: {full} is required")
-            return float(default)
-        v = t[key]
-        if isinstance(v, bool) or not isinstance(v, int | float):
-            self.fail(full, v, "must be a number")
-        if math.isnan(v):
-            self.fail(full, v, "must not be NaN")
-        return float(v)
-
-
-def _parse_map(ctx: _Ctx, t, base_dir):
-    from jaxnav import mapio
-
+def _parse_map(ctx: Validator, t, base_dir):
     if t is None:
         raise ScenarioError(f"{ctx.source}: [map] section is missing")
     ctx.table(t, "map", ("file", "rows", "resolution"))
@@ -328,7 +278,7 @@ def _parse_map(ctx: _Ctx, t, base_dir):
         if not (isinstance(rows, list) and rows and _all_str(rows)):
             ctx.fail("map.rows", rows, "must be a non-empty list of strings")
         try:
-            grid = mapio.rows_to_grid(rows, res, name=f"{ctx.source} map.rows")
+            grid = rows_to_grid(rows, res, name=f"{ctx.source} map.rows")
         except ValueError as exc:
             ctx.fail("map.rows", rows, str(exc))
         return grid, "<rows>"
@@ -338,7 +288,7 @@ def _parse_map(ctx: _Ctx, t, base_dir):
     path = Path(base_dir or ".") / ref
     target = str(path) if path.exists() else ref  # else: a built-in map name
     try:
-        grid = mapio.load_map(target)
+        grid = load_map(target)
     except (ValueError, OSError) as exc:
         ctx.fail("map.file", ref, f"cannot load map: {exc}")
     if "resolution" in t and not str(target).endswith((".yaml", ".yml")):
@@ -350,7 +300,7 @@ def _all_str(items) -> bool:
     return all(isinstance(r, str) for r in items)
 
 
-def _parse_obstacles(ctx: _Ctx, items) -> tuple[ObstacleSpec, ...]:
+def _parse_obstacles(ctx: Validator, items) -> tuple[ObstacleSpec, ...]:
     if not isinstance(items, list):
         ctx.fail("obstacles", items, "must be an array of tables [[obstacles]]")
     out = []
@@ -361,7 +311,7 @@ def _parse_obstacles(ctx: _Ctx, items) -> tuple[ObstacleSpec, ...]:
         spec = ObstacleSpec(
             x=ctx.number(t, name, "x"),
             y=ctx.number(t, name, "y"),
-            radius=ctx.number(t, name, "radius", 0.3),
+            radius=ctx.number(t, name, "radius", presets.PAPER_OBSTACLE_RADIUS),
             vx=ctx.number(t, name, "vx", 0.0),
             vy=ctx.number(t, name, "vy", 0.0),
             appear_at=ctx.number(

@@ -1,8 +1,8 @@
 """Study files: a weight / planner sweep over a scenario suite (TOML -> :class:`Study`).
 
 A study file names the scenarios, the global-planner variants and the DWA weight
-settings to cross; :func:`jaxnav.sweep.run_study` runs every combination as one
-mission. Every key is optional except ``suite.scenarios`` or ``suite.random``::
+settings to cross; :func:`jaxnav.experiments.sweep.run_study` runs every combination
+as one mission. Every key is optional except ``suite.scenarios`` or ``suite.random``::
 
     [study]
     chunk = 64              # missions per compiled call and per saved part
@@ -12,7 +12,7 @@ mission. Every key is optional except ``suite.scenarios`` or ``suite.random``::
     [suite]
     scenarios = ["fig7", "rooms/a.toml"]  # built-in names or TOML files (relative to
                                           #   the study file)
-    [suite.random]          # seeded random scenarios (jaxnav.randomstudy)
+    [suite.random]          # seeded random scenarios (jaxnav.experiments.random_suite)
     n = 20                  # how many
     seed = 0                # first seed tried
     density = 0.1           # obstacle fraction of the 30 x 30 maps
@@ -35,25 +35,26 @@ mission. Every key is optional except ``suite.scenarios`` or ``suite.random``::
     clearance = [0.3, 0.5]
     smooth = [0.0, 0.1, 0.2]
 
-Errors are :class:`~jaxnav.scenario.ScenarioError` naming the file, the key
-(``planners[1].lam``, ``weights.smooth[2]``) and the value. NumPy-free parsing; the
-scenarios themselves are loaded and validated by :mod:`jaxnav.scenario`.
+Errors are :class:`~jaxnav.experiments.config.ScenarioError` naming the file, the
+key (``planners[1].lam``, ``weights.smooth[2]``) and the value. Parsing imports no
+jax; the scenarios themselves are loaded and validated by
+:mod:`jaxnav.experiments.scenario`.
 """
 
 from __future__ import annotations
 
 import itertools
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from jaxnav.scenario import WEIGHT_FIELDS, Scenario, ScenarioError, _Ctx, load_scenario
+from jaxnav import presets
+from jaxnav.experiments.config import ScenarioError, Validator, read_toml
+from jaxnav.experiments.scenario import WEIGHT_FIELDS, Scenario, load_scenario
+from jaxnav.planning.astar import WEIGHT_KINDS, AStarOptions, HeuristicWeight
+from jaxnav.planning.route import PLANNER_KINDS
 
 __all__ = ["PlannerVariant", "RandomSuite", "Study", "load_study", "parse_study"]
-
-_KINDS = ("traditional", "improved", "none")
-_WEIGHT_KINDS = ("none", "constant", "exp", "linear")
 
 
 @dataclass(frozen=True)
@@ -67,24 +68,23 @@ class PlannerVariant:
     prune: bool = True
     key_nodes: bool = True
 
-    def options(self):
-        """The :class:`jaxnav.astar.AStarOptions` (``None`` for ``kind = "none"``)."""
-        from jaxnav import astar
-
+    def options(self) -> AStarOptions | None:
+        """The A* options (``None`` for ``kind = "none"``)."""
         if self.kind == "none":
             return None
         if self.kind == "traditional":
-            return astar.AStarOptions.traditional()
-        return astar.AStarOptions.improved(
+            return AStarOptions.traditional()
+        return AStarOptions.improved(
             prune=self.prune,
-            weight=astar.HeuristicWeight(self.weight, self.lam),
+            weight=HeuristicWeight(self.weight, self.lam),
             key_nodes=self.key_nodes,
         )
 
 
 @dataclass(frozen=True)
 class RandomSuite:
-    """Seeded random scenarios (:func:`jaxnav.randomstudy.study_scenario`)."""
+    """Seeded random scenarios
+    (:func:`jaxnav.experiments.random_suite.study_scenario`)."""
 
     n: int
     seed: int = 0
@@ -125,16 +125,7 @@ class Study:
 def load_study(path) -> Study:
     """Read and validate a study TOML file (scenario paths relative to it)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: study file not found") from None
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(f"{path}: not UTF-8 text: {exc}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: invalid TOML: {exc}") from None
+    text, data = read_toml(path, "study")
     return parse_study(data, source=str(path), base_dir=path.parent, text=text)
 
 
@@ -147,12 +138,12 @@ def parse_study(data: dict, source: str = "<dict>", base_dir=None, text="") -> S
         base_dir: directory scenario files are relative to (default: current).
         text: the file's text, kept for the record.
     """
-    ctx = _Ctx(source)
+    ctx = Validator(source)
     ctx.table(data, "", ("study", "suite", "planners", "weights"))
     study_t = ctx.section(data, "study")
     ctx.table(study_t, "study", ("chunk", "max_steps"))
-    chunk = _integer(ctx, study_t, "study.chunk", 64, lo=1)
-    max_steps = _integer(ctx, study_t, "study.max_steps", None, lo=1)
+    chunk = ctx.integer(study_t, "study.chunk", 64, lo=1)
+    max_steps = ctx.integer(study_t, "study.max_steps", None, lo=1)
 
     suite_t = ctx.section(data, "suite", required=True)
     ctx.table(suite_t, "suite", ("scenarios", "random"))
@@ -174,8 +165,8 @@ def parse_study(data: dict, source: str = "<dict>", base_dir=None, text="") -> S
         rt = suite_t["random"]
         ctx.table(rt, "suite.random", ("n", "seed", "density", "max_time"))
         random = RandomSuite(
-            n=_integer(ctx, rt, "suite.random.n", None, lo=1, required=True),
-            seed=_integer(ctx, rt, "suite.random.seed", 0, lo=0),
+            n=ctx.integer(rt, "suite.random.n", None, lo=1, required=True),
+            seed=ctx.integer(rt, "suite.random.seed", 0, lo=0),
             density=ctx.number(rt, "suite.random", "density", 0.1),
             max_time=ctx.number(rt, "suite.random", "max_time", 120.0),
         )
@@ -200,21 +191,7 @@ def parse_study(data: dict, source: str = "<dict>", base_dir=None, text="") -> S
     )
 
 
-def _integer(ctx: _Ctx, t: dict, full: str, default, lo: int, required=False):
-    key = full.rsplit(".", 1)[-1]
-    if key not in t:
-        if required:
-            raise ScenarioError(f"{ctx.source}: {full} is required")
-        return default
-    v = t[key]
-    if isinstance(v, bool) or not isinstance(v, int):
-        ctx.fail(full, v, "must be an integer")
-    if v < lo:
-        ctx.fail(full, v, f"must be >= {lo}")
-    return int(v)
-
-
-def _planners(ctx: _Ctx, items):
+def _planners(ctx: Validator, items):
     if items is None:
         return None
     if not isinstance(items, list) or not items:
@@ -225,8 +202,8 @@ def _planners(ctx: _Ctx, items):
         where = f"planners[{i}]"
         ctx.table(t, where, keys)
         kind = t.get("kind")
-        if kind not in _KINDS:
-            ctx.fail(f"{where}.kind", kind, f"must be one of {_KINDS}")
+        if kind not in PLANNER_KINDS:
+            ctx.fail(f"{where}.kind", kind, f"must be one of {PLANNER_KINDS}")
         name = t.get("name", kind)
         if not isinstance(name, str) or not name:
             ctx.fail(f"{where}.name", name, "must be a non-empty string")
@@ -234,8 +211,8 @@ def _planners(ctx: _Ctx, items):
             ctx.fail(f"{where}.name", name, "is used twice (names label the results)")
         names.add(name)
         weight = t.get("weight", "exp")
-        if weight not in _WEIGHT_KINDS:
-            ctx.fail(f"{where}.weight", weight, f"must be one of {_WEIGHT_KINDS}")
+        if weight not in WEIGHT_KINDS:
+            ctx.fail(f"{where}.weight", weight, f"must be one of {WEIGHT_KINDS}")
         lam = ctx.number(t, where, "lam", 1.0)
         if not math.isfinite(lam):
             ctx.fail(f"{where}.lam", lam, "must be finite")
@@ -248,9 +225,7 @@ def _planners(ctx: _Ctx, items):
     return tuple(out)
 
 
-def _weights(ctx: _Ctx, t: dict):
-    from jaxnav import presets  # JAX side; only for the paper defaults
-
+def _weights(ctx: Validator, t: dict):
     ctx.table(t, "weights", WEIGHT_FIELDS)
     paper = presets.paper_weights()
     axes = []

@@ -1,12 +1,14 @@
 """Chunked, resumable sweeps: every (scenario, planner, weight setting) of a
-:class:`~jaxnav.study.Study` as one closed-loop mission, in batched chunks.
+:class:`~jaxnav.experiments.study.Study` as one closed-loop mission, in batched
+chunks.
 
 :func:`run_study` plans each scenario once per planner variant (NumPy), then runs the
-missions ``study.chunk`` at a time through :func:`jaxnav.batch.simulate_flat` (one
+missions ``study.chunk`` at a time through :func:`jaxnav.batch.simulate_list` (one
 compile for the whole study: every chunk has the same shapes; the last one is padded
 and the padding dropped). Output folder::
 
     study.json       the study (file text and resolved values), versions, fingerprint
+                     (the folder's manifest, :func:`jaxnav.experiments.records.claim`)
     parts/part-00003.parquet   the rows of chunk 3, written atomically when it is done
     results.parquet  one row per mission (RESULT_COLUMNS), when all chunks are done
     summary.csv      per planner and weight setting: rates and means
@@ -20,18 +22,34 @@ same table.
 
 from __future__ import annotations
 
-import json
 import math
+import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
+from tqdm import tqdm
 
-from jaxnav import provenance
 from jaxnav.atomic import atomic_path
-from jaxnav.scenario import ScenarioError
+from jaxnav.batch import simulate_list
+from jaxnav.experiments import records
+from jaxnav.experiments.random_suite import study_scenarios
+from jaxnav.experiments.tables import mean_of, metric_rows, outcome_rates
+from jaxnav.maps.clearance import make_clearance_map
+from jaxnav.mission.spec import MissionConfig, make_params, make_spec, scenario_params
+from jaxnav.planning.route import global_plan
+from jaxnav.presets import paper_robot
+from jaxnav.types import Weights
 
-__all__ = ["RESULT_COLUMNS", "SweepResult", "missions", "run_study", "summarize"]
+__all__ = [
+    "RESULT_COLUMNS",
+    "SweepResult",
+    "missions",
+    "run_chunk",
+    "run_study",
+    "summarize",
+]
 
 RESULT_COLUMNS = (
     "mission",
@@ -57,14 +75,6 @@ RESULT_COLUMNS = (
     "min_clearance",
     "steps",
     "n_braking",
-)
-_METRICS = (
-    "time_s",
-    "path_length",
-    "mean_abs_dw",
-    "max_abs_dw",
-    "mean_abs_curvature",
-    "min_clearance",
 )
 _SCAN_CHUNK = 200  # scan steps per compiled call inside simulate_flat
 
@@ -95,11 +105,9 @@ class _Case:
 
 
 def _cases(study) -> list[_Case]:
-    from jaxnav import mission, presets, randomstudy
-
     out = []
     for ref, sc in zip(study.scenario_refs, study.scenarios, strict=True):
-        params = mission.scenario_params(sc)
+        params = scenario_params(sc)
         out.append(
             _Case(
                 Path(ref).stem,
@@ -116,14 +124,15 @@ def _cases(study) -> list[_Case]:
         )
     if study.random is not None:
         r = study.random
-        robot = presets.paper_robot()
-        params = mission.make_params(max_time=r.max_time)
-        for seed, grid, start, goal, obs in randomstudy.study_scenarios(
+        robot = paper_robot()
+        params = make_params(max_time=r.max_time)
+        for seed, grid, start, goal, obs in study_scenarios(
             r.n, r.seed, density=r.density
         ):
             out.append(
                 _Case(
                     f"random-{seed}",
+                    # the 0.1 label, kept so that result tables stay comparable
                     f"randomstudy(seed={seed}, density={r.density})",
                     grid,
                     tuple(start),
@@ -144,13 +153,12 @@ def missions(study):
     Returns:
         ``(rows, specs, cmaps, cfg)``: one dict per mission (the study columns of
         :data:`RESULT_COLUMNS` and ``spec``/``case_index`` for batching), the
-        :class:`~jaxnav.mission.MissionSpec` per (scenario, planner), the clearance
-        map per scenario and the shared :class:`~jaxnav.mission.MissionConfig`.
+        :class:`~jaxnav.mission.spec.MissionSpec` per (scenario, planner), the
+        clearance map per scenario and the shared
+        :class:`~jaxnav.mission.spec.MissionConfig`.
     """
-    from jaxnav import dwa, mission
-
     cases = _cases(study)
-    base = mission.MissionConfig()
+    base = MissionConfig()
     dt = base.dwa.dt
     steps = study.max_steps or max(math.ceil(c.max_time / dt - 1e-9) for c in cases)
     slots = max([base.dwa.max_obstacles] + [len(c.obstacles) for c in cases])
@@ -160,12 +168,12 @@ def missions(study):
         for variant in variants:
             opts = case.planner if variant is None else variant.options()
             name = case.planner if variant is None else variant.name
-            targets, plan = mission.global_plan(
+            targets, plan = global_plan(
                 case.grid, case.start[:2], case.goal, opts, float(case.robot.radius)
             )
             plans.append((ci, name, targets, plan))
     n_keys = max(len(t) for _, _, t, _ in plans)
-    cfg = mission.MissionConfig(
+    cfg = MissionConfig(
         dwa=replace(base.dwa, max_obstacles=slots),
         max_steps=steps,
         max_key_nodes=16 * math.ceil(n_keys / 16),
@@ -174,7 +182,7 @@ def missions(study):
     for si, (ci, name, targets, plan) in enumerate(plans):
         case = cases[ci]
         specs.append(
-            mission.make_spec(
+            make_spec(
                 case.start,
                 case.goal,
                 targets,
@@ -205,53 +213,34 @@ def missions(study):
                     "case_index": ci,
                 }
             )
-    cmaps = [dwa.make_clearance_map(c.grid) for c in cases]
+    cmaps = [make_clearance_map(c.grid) for c in cases]
     return rows, specs, cmaps, cfg
 
 
-def _run_chunk(rows, specs, cmaps, shape, cfg, chunk: int) -> list[dict]:
-
-    from jaxnav import batch, mission
-    from jaxnav.types import Weights
-
+def run_chunk(rows, specs, cmaps, shape, cfg, chunk: int) -> list[dict]:
+    """Run one chunk of missions (``rows`` of :func:`missions`, at most ``chunk``;
+    padded to ``chunk`` so every chunk has the same shapes) and return its result
+    rows (:data:`RESULT_COLUMNS`)."""
     pad = rows + [rows[-1]] * (chunk - len(rows))  # fixed shape; padding dropped below
-    weights = Weights(
-        *(
-            np.float32([r[f] for r in pad])
-            for f in ("heading", "velocity", "clearance", "smooth")
-        )
-    )
-    cm = batch.stack_clearance_maps([cmaps[r["case_index"]] for r in pad], shape)
-    met, _, _ = batch.simulate_flat(
-        batch.stack_pytrees([specs[r["spec"]] for r in pad]),
-        cm,
-        weights,
+    met, _, _ = simulate_list(
+        [specs[r["spec"]] for r in pad],
+        [cmaps[r["case_index"]] for r in pad],
+        [Weights(*(np.float32(r[f]) for f in Weights._fields)) for r in pad],
         cfg,
-        per_robot_map=True,
         chunk=_SCAN_CHUNK,
+        shape=shape,
     )
-    out = []
-    for k, r in enumerate(rows):
-        row = {c: r[c] for c in RESULT_COLUMNS if c in r}
-        row.update(
-            reason=mission.REASONS[int(met.reason[k])],
-            success=bool(met.success[k]),
-            collided=bool(met.collided[k]),
-            turns=int(met.turns[k]),
-            steps=int(met.steps[k]),
-            n_braking=int(met.n_braking[k]),
-            **{f: float(getattr(met, f)[k]) for f in _METRICS},
-        )
-        out.append(row)
-    return out
+    study_columns = [c for c in RESULT_COLUMNS if c in rows[0]]
+    return [
+        {**{c: r[c] for c in study_columns}, **m}
+        for r, m in zip(rows, metric_rows(met), strict=False)
+    ]
 
 
 def summarize(table):
     """Per planner and weight setting: mission count, outcome rates, and means of
     time, path length and ``mean_abs_dw`` over the successful missions."""
-    import pandas as pd
-
-    keys = ["planner", "heading", "velocity", "clearance", "smooth"]
+    keys = ["planner", *Weights._fields]
     groups = []
     for key, g in table.groupby(keys, sort=False):
         ok = g[g["success"]]
@@ -259,17 +248,11 @@ def summarize(table):
             {
                 **dict(zip(keys, key, strict=True)),
                 "n": len(g),
+                **outcome_rates(g["reason"].tolist()),
                 **{
-                    f"{r}_rate": float((g["reason"] == r).mean())
-                    for r in ("success", "collision", "stuck", "timeout")
+                    f"{f}_success": mean_of(ok[f].tolist())
+                    for f in ("time_s", "path_length", "mean_abs_dw")
                 },
-                "time_s_success": float(ok["time_s"].mean()) if len(ok) else math.nan,
-                "path_length_success": float(ok["path_length"].mean())
-                if len(ok)
-                else math.nan,
-                "mean_abs_dw_success": float(ok["mean_abs_dw"].mean())
-                if len(ok)
-                else math.nan,
             }
         )
     return pd.DataFrame(groups)
@@ -286,18 +269,18 @@ def _strip_sources(data):
 
 
 def _manifest(study, rows, cfg) -> dict:
-    env = provenance.versions()
-    record = {
-        "study": _strip_sources(study.to_dict()),
-        "n_missions": len(rows),
-        "max_steps": cfg.max_steps,
-        "versions": {k: env[k] for k in ("jax", "numpy", "jaxnav")},
-    }
+    fp, record = records.stamp(
+        {
+            "study": _strip_sources(study.to_dict()),
+            "n_missions": len(rows),
+            "max_steps": cfg.max_steps,
+        }
+    )
     return {
-        "fingerprint": provenance.fingerprint(record),
+        "fingerprint": fp,
         "study_file": study.source,
         "study_text": study.text,
-        "environment": env,
+        "environment": records.versions(),
         "resolved": study.to_dict(),
         **record,
     }
@@ -309,8 +292,6 @@ def _write_parquet(table, path: Path) -> None:
 
 
 def _part_done(path: Path, expected) -> bool:
-    import pandas as pd
-
     if not path.is_file():
         return False
     try:
@@ -324,35 +305,17 @@ def run_study(study, out_dir, progress: bool = True) -> SweepResult:
     """Run (or resume) a study; see the module docstring for what is written.
 
     Args:
-        study: a :class:`~jaxnav.study.Study` (:func:`jaxnav.study.load_study`).
+        study: a :class:`~jaxnav.experiments.study.Study`
+            (:func:`~jaxnav.experiments.study.load_study`).
         out_dir: output folder (created; reused to resume).
         progress: show a tqdm bar over the chunks on stderr.
 
     Raises:
         ScenarioError: ``out_dir`` holds another study's results.
     """
-    import sys
-
-    import pandas as pd
-    from tqdm import tqdm
-
     out = Path(out_dir)
     rows, specs, cmaps, cfg = missions(study)
-    man = _manifest(study, rows, cfg)
-    man_path = out / "study.json"
-    if man_path.is_file():
-        try:
-            old = json.loads(man_path.read_text(encoding="utf-8")).get("fingerprint")
-        except (json.JSONDecodeError, UnicodeDecodeError):
-            old = None
-        if old != man["fingerprint"]:
-            raise ScenarioError(
-                f"{man_path}: fingerprint = {old!r}: the folder holds results of a "
-                f"different study or jaxnav/JAX/NumPy version; use another --out"
-            )
-    else:
-        with atomic_path(man_path) as tmp:
-            tmp.write_text(json.dumps(man, indent=2, default=str), encoding="utf-8")
+    records.claim(out / "study.json", _manifest(study, rows, cfg))
     shape = tuple(max(c.field.shape[i] for c in cmaps) for i in (0, 1))
     n_chunks = math.ceil(len(rows) / study.chunk)
     resumed = 0
@@ -366,7 +329,7 @@ def run_study(study, out_dir, progress: bool = True) -> SweepResult:
         if _part_done(path, [r["mission"] for r in chunk_rows]):
             resumed += 1
         else:
-            done = _run_chunk(chunk_rows, specs, cmaps, shape, cfg, study.chunk)
+            done = run_chunk(chunk_rows, specs, cmaps, shape, cfg, study.chunk)
             _write_parquet(pd.DataFrame(done, columns=list(RESULT_COLUMNS)), path)
         parts.append(path)
     bar.close()

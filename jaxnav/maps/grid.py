@@ -17,9 +17,7 @@ images store the top (max-y) row first; their loader flips the rows so that row 
 bottom image row at ``y = origin_y``, and ``y_down`` is ``False`` (it only tells plots
 which way up to draw the map).
 
-Everything outside the map counts as blocked.
-
-This module never imports jax.
+Everything outside the map counts as blocked. NumPy only (no jax).
 """
 
 from __future__ import annotations

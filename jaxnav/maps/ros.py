@@ -1,7 +1,7 @@
 """ROS map_server maps: a YAML file plus the PGM/PNG image it names (NumPy only).
 
 Decoding follows nav2's map_server (trinary and scale modes); rows are flipped into
-the convention of :mod:`jaxnav.grid`. This module never imports jax.
+the convention of :mod:`jaxnav.maps.grid`. NumPy only (no jax).
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import numpy as np
 import yaml
 from PIL import Image, UnidentifiedImageError
 
-from jaxnav.grid import GridMap, MapFormatError
+from jaxnav.maps.grid import GridMap, MapFormatError
 
 __all__ = ["read_ros_map", "gray_and_opaque"]
 
@@ -163,5 +163,3 @@ def read_ros_map(yaml_path, unknown: str = "blocked") -> GridMap:
     return GridMap(
         blocked[::-1], resolution, (origin[0], origin[1]), False, str(yaml_path), meta
     )
-
-

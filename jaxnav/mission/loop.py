@@ -9,8 +9,8 @@ time ``t = k dt``:
    from then on it moves at constant velocity from there.
 2. The DWA sees the active discs whose gap to the robot centre (centre distance minus
    their radius) is ``<= sensor_range``; static obstacles come from the clearance map.
-3. :func:`jaxnav.dwa.select_control` steers toward the current key node, and
-   :func:`jaxnav.dynamics.step` advances the robot by ``dt``.
+3. :func:`jaxnav.control.dwa.select_control` steers toward the current key node, and
+   :func:`jaxnav.control.dynamics.step` advances the robot by ``dt``.
 4. The robot advances to the next key node when within ``switch_radius`` of the
    current one, or once it has passed it (nearer the next node than the current one
    is, with a clear straight segment to the next node); the last key node is the
@@ -23,12 +23,9 @@ time ``t = k dt``:
    (``t + dt >= max_time`` or the step budget is spent).
 
 After the first event the carry is frozen. Swept values (start, goal, key nodes,
-obstacles, robot limits, thresholds, weights, the clearance map) are pytree leaves;
-:class:`MissionConfig` is the static part. The static config, the spec pytrees and
-their NumPy-side construction (including the global plan, A* once per scenario,
-outside jit) live in :mod:`jaxnav.missionspec` and are re-exported here; the
-Python-side :func:`simulate` is at the end of this module; batching over robots and
-weight settings lives in :mod:`jaxnav.batch`.
+obstacles, robot limits, thresholds, weights, the clearance map) are pytree leaves
+(:mod:`jaxnav.mission.spec`); :class:`~jaxnav.mission.spec.MissionConfig` is the
+static part. Batching over missions and weight settings: :mod:`jaxnav.batch`.
 """
 
 from __future__ import annotations
@@ -38,33 +35,18 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
-from jaxnav import dwa, dynamics
-from jaxnav.missionspec import (
+from jaxnav.control import dwa, dynamics
+from jaxnav.control.clearance import lookup_clearance
+from jaxnav.mission.spec import (
     NEVER,
-    REASONS,
     DynamicObstacles,
     MissionConfig,
-    MissionParams,
-    MissionResult,
     MissionSpec,
-    config_for,
-    global_plan,
-    make_obstacles,
-    make_params,
-    make_spec,
-    scenario_params,
-    scenario_spec,
 )
 from jaxnav.types import ClearanceMap, KeyNodes, Obstacles, State, Weights
 
 __all__ = [
-    "REASONS",
-    "MissionConfig",
-    "DynamicObstacles",
-    "MissionParams",
-    "MissionSpec",
     "MissionCarry",
     "MissionMetrics",
     "init_carry",
@@ -72,15 +54,6 @@ __all__ = [
     "metrics",
     "mission",
     "run_mission",
-    "global_plan",
-    "make_obstacles",
-    "make_params",
-    "make_spec",
-    "scenario_params",
-    "scenario_spec",
-    "config_for",
-    "MissionResult",
-    "simulate",
 ]
 
 Array = Any
@@ -151,7 +124,7 @@ def _obstacle_xy(obs: DynamicObstacles, t_on, t):
 
 def _gap(pos, obs: DynamicObstacles, on, xy, cmap: ClearanceMap, robot):
     """Robot disc to the nearest obstacle [m] (static field and active discs)."""
-    static = dwa.lookup_clearance(cmap, pos)
+    static = lookup_clearance(cmap, pos)
     d = jnp.sqrt(jnp.sum((xy - pos[None, :]) ** 2, axis=1)) - obs.radius
     dyn = jnp.min(jnp.where(on, d, _FAR))
     return jnp.minimum(static, dyn) - robot.radius
@@ -168,7 +141,7 @@ def _switch(pos, idx, keys: KeyNodes, cmap, robot, radius):
     ahead = jnp.sum((pos - nxt_xy) ** 2) < jnp.sum((cur_xy - nxt_xy) ** 2)
     frac = jnp.linspace(0.0, 1.0, _LOS_SAMPLES, dtype=jnp.float32)[:, None]
     seg = pos[None, :] + frac * (nxt_xy - pos)[None, :]
-    clear = jnp.min(dwa.lookup_clearance(cmap, seg)) >= robot.radius
+    clear = jnp.min(lookup_clearance(cmap, seg)) >= robot.radius
     go = (near | (ahead & clear)) & (idx < keys.n_valid - 1)
     return jnp.where(go, nxt, idx)
 
@@ -336,38 +309,11 @@ def run_mission(spec: MissionSpec, cmap: ClearanceMap, weights: Weights, cfg):
     """One whole mission, jitted once per ``cfg``: ``(MissionMetrics, f32[S+1, 5])``.
 
     Args:
-        spec: the mission (:func:`make_spec`, :func:`scenario_spec`).
-        cmap: static clearance field (:func:`jaxnav.dwa.make_clearance_map`).
+        spec: the mission (:func:`~jaxnav.mission.spec.make_spec`,
+            :func:`~jaxnav.mission.spec.scenario_spec`).
+        cmap: static clearance field
+            (:func:`jaxnav.maps.clearance.make_clearance_map`).
         weights: one weight setting.
-        cfg: static :class:`MissionConfig`.
+        cfg: static :class:`~jaxnav.mission.spec.MissionConfig`.
     """
     return mission(spec, cmap, weights, cfg)
-
-
-def to_numpy(tree):
-    """A pytree of jax arrays as NumPy arrays."""
-    return jax.tree.map(np.asarray, tree)
-
-
-def simulate(scenario, cfg: MissionConfig | None = None) -> MissionResult:
-    """Plan and run one :class:`~jaxnav.scenario.Scenario` (``jaxnav simulate``).
-
-    Args:
-        scenario: a validated scenario.
-        cfg: base static config; its step count and obstacle slots are raised to
-            fit the scenario (:func:`config_for`).
-    """
-    cfg = config_for(scenario, cfg)
-    spec, plan, targets = scenario_spec(scenario, cfg)
-    cmap = dwa.make_clearance_map(scenario.grid)
-    m, traj = to_numpy(run_mission(spec, cmap, scenario.weight_params(), cfg))
-    steps = int(m.steps)
-    return MissionResult(
-        metrics=m,
-        trajectory=traj[: steps + 1],
-        targets=np.asarray(targets),
-        plan=plan,
-        obstacles=tuple(scenario.obstacles),
-        dt=cfg.dwa.dt,
-        scenario=scenario,
-    )

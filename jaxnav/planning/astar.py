@@ -11,7 +11,7 @@ Traditional A*: F = G + H with the Euclidean H. Improved A* switches on, each on
 1. direction pruning: of the 8 neighbours keep the 5 whose move direction deviates
    least from the direction current -> goal (see :func:`kept_directions`);
 2. a dynamic heuristic weight F = G + w(K) H, K = D/S (:class:`HeuristicWeight`);
-3. key-node extraction (:mod:`jaxnav.keynodes`).
+3. key-node extraction (:mod:`jaxnav.planning.keynodes`).
 
 Completeness: when the pruned search exhausts its open list, the search is redone with
 all 8 neighbours and the result says ``fallback=True``.
@@ -20,8 +20,8 @@ Implementation: flat cell indices ``i = row * cols + col``; g in a Python list, 
 flags and parent directions in bytearrays (O(cells) memory, no per-node objects);
 heapq entries ``(f, h, i)`` with lazy deletion (ties on f prefer the node nearer the
 goal, then the lower index). The legal moves of every cell are precomputed with NumPy
-as an 8-bit mask, so the inner loop only tests the closed flag. This module never
-imports jax.
+as an 8-bit mask, so the inner loop only tests the closed flag. NumPy only (no jax);
+the named planner kinds are in :mod:`jaxnav.planning.route`.
 """
 
 from __future__ import annotations
@@ -34,17 +34,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from jaxnav import keynodes
-from jaxnav.grid import GridMap, cell_to_world, world_to_cell
+from jaxnav.maps.grid import GridMap, cell_to_world, world_to_cell
+from jaxnav.planning.geometry import polyline_length, turning_points
+from jaxnav.planning.keynodes import extract_key_nodes, remove_collinear
 
 __all__ = [
+    "WEIGHT_KINDS",
     "HeuristicWeight",
     "AStarOptions",
     "PlanResult",
-    "planner_options",
     "plan",
     "plan_xy",
     "kept_directions",
+    "pruned_directions",
     "DIRECTIONS",
 ]
 
@@ -56,6 +58,7 @@ DIRECTIONS: tuple[tuple[int, int], ...] = (
     (0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1),
 )  # fmt: skip
 _N_KEEP = 5  # neighbours kept by direction pruning
+WEIGHT_KINDS = ("none", "constant", "exp", "linear")  # families of HeuristicWeight
 
 
 @dataclass(frozen=True)
@@ -72,7 +75,7 @@ class HeuristicWeight:
     lam: float = 1.0
 
     def __post_init__(self):
-        if self.kind not in ("none", "constant", "exp", "linear"):
+        if self.kind not in WEIGHT_KINDS:
             raise ValueError(
                 f"HeuristicWeight.kind must be none|constant|exp|linear, got "
                 f"{self.kind!r}"
@@ -127,15 +130,6 @@ class AStarOptions:
         if weight is None:
             weight = HeuristicWeight("exp", 1.0)
         return cls(prune=prune, weight=weight, key_nodes=key_nodes, margin=margin)
-
-
-def planner_options(name: str) -> AStarOptions:
-    """Options of a named planner: ``"traditional"`` or ``"improved"``."""
-    if name == "traditional":
-        return AStarOptions.traditional()
-    if name == "improved":
-        return AStarOptions.improved()
-    raise ValueError(f"unknown planner {name!r} (expected traditional or improved)")
 
 
 @dataclass(frozen=True, eq=False)
@@ -205,6 +199,14 @@ def _arc_mask(k: int) -> int:
 
 
 _ARC_MASKS = tuple(_arc_mask(k) for k in range(8))
+
+
+def pruned_directions(d_row: int, d_col: int) -> tuple[int, ...]:
+    """The neighbour indices the pruned search keeps for the offset goal - current
+    ``(d_row, d_col)``: the nearest direction +-2, by the bit mask :func:`_search`
+    uses; the same set as :func:`kept_directions`."""
+    mask = _ARC_MASKS[_nearest_direction(d_row, d_col)]
+    return tuple(k for k in range(8) if mask >> k & 1)
 
 
 def _move_table(cols: int) -> tuple[tuple[tuple[int, float, int, int, int], ...], ...]:
@@ -369,11 +371,11 @@ def plan(grid: GridMap, start, goal, options: AStarOptions | None = None) -> Pla
         return _failure("unreachable", expanded, t0, fallback)
     cells = _walk_back(pdir, cols, s, e)
     res = grid.resolution
-    cell_length = keynodes.polyline_length(cells) * res
+    cell_length = polyline_length(cells) * res
     if options.key_nodes:
-        key_cells = keynodes.extract_key_nodes(grid, cells, options.margin)
+        key_cells = extract_key_nodes(grid, cells, options.margin)
     else:
-        key_cells = keynodes.remove_collinear(cells)
+        key_cells = remove_collinear(cells)
     return PlanResult(
         success=True,
         reason="",
@@ -381,9 +383,9 @@ def plan(grid: GridMap, start, goal, options: AStarOptions | None = None) -> Pla
         xy=cell_to_world(grid, cells),
         key_cells=key_cells,
         key_xy=cell_to_world(grid, key_cells),
-        length=keynodes.polyline_length(key_cells) * res,
+        length=polyline_length(key_cells) * res,
         cell_length=cell_length,
-        turns=len(keynodes.turning_points(key_cells)),
+        turns=len(turning_points(key_cells)),
         expanded=expanded,
         time_s=time.perf_counter() - t0,
         fallback=fallback,

@@ -1,4 +1,5 @@
-"""Key-node extraction from a cell path, exact segment tests, and ``pad_key_nodes``.
+"""Key nodes of a cell path (collinear removal, line-of-sight pruning with exact
+segment tests) and :func:`pad_key_nodes`, the one object that crosses to JAX.
 
 Geometry is in cell units: cell ``(row r, col c)`` is the closed square
 ``[c, c+1] x [r, r+1]`` in (x, y), and a path vertex is a cell centre
@@ -9,15 +10,16 @@ blocked cells, is blocked) or an endpoint lies outside the map. Every legal A* s
 corner cutting) is free under this test, so line-of-sight pruning can always fall back
 to consecutive path vertices.
 
-This module never imports jax; :func:`pad_key_nodes` returns NumPy arrays in the
-:class:`jaxnav.types.KeyNodes` pytree, the one object that crosses to the JAX side.
+NumPy only: :func:`pad_key_nodes` returns NumPy arrays in the
+:class:`~jaxnav.types.KeyNodes` pytree.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from jaxnav.grid import GridMap, inflate
+from jaxnav.maps.grid import GridMap, inflate
+from jaxnav.planning.geometry import drop_repeats, turning_points
 from jaxnav.types import KeyNodes
 
 __all__ = [
@@ -25,8 +27,6 @@ __all__ = [
     "segment_free",
     "los_prune",
     "extract_key_nodes",
-    "turning_points",
-    "polyline_length",
     "pad_key_nodes",
 ]
 
@@ -38,54 +38,13 @@ def _as_cells(cells) -> np.ndarray:
     return cells.astype(np.int64)
 
 
-def _dedupe(points: np.ndarray) -> np.ndarray:
-    """Drop consecutive repeated points."""
-    if len(points) < 2:
-        return points
-    keep = np.ones(len(points), bool)
-    keep[1:] = np.any(points[1:] != points[:-1], axis=1)
-    return points[keep]
-
-
-def turning_points(points, rtol: float = 1e-9) -> np.ndarray:
-    """Indices of the interior vertices where the direction changes.
-
-    Args:
-        points: ``[n, 2]`` polyline vertices (cells or metres); consecutive duplicates
-            are ignored.
-        rtol: two segments are collinear when ``|cross| <= rtol * |a| |b|`` and they
-            point the same way (exact for integer input).
-
-    Returns:
-        int ``[t]`` indices into the de-duplicated ``points``.
-    """
-    pts = _dedupe(np.asarray(points, dtype=float))
-    if len(pts) < 3:
-        return np.zeros(0, np.int64)
-    d = np.diff(pts, axis=0)
-    a, b = d[:-1], d[1:]
-    cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    dot = np.einsum("ij,ij->i", a, b)
-    scale = np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1)
-    straight = (np.abs(cross) <= rtol * scale) & (dot > 0)
-    return np.flatnonzero(~straight) + 1
-
-
 def remove_collinear(cells) -> np.ndarray:
     """The path's endpoints and turning vertices, int ``[k, 2]`` (row, col)."""
-    cells = _dedupe(_as_cells(cells))
+    cells = drop_repeats(_as_cells(cells))
     if len(cells) < 3:
         return cells.copy()
     idx = np.concatenate([[0], turning_points(cells), [len(cells) - 1]])
     return cells[idx]
-
-
-def polyline_length(points) -> float:
-    """Euclidean length of a polyline ``[n, 2]`` (in the points' units)."""
-    pts = np.asarray(points, dtype=float)
-    if len(pts) < 2:
-        return 0.0
-    return float(np.sum(np.hypot(*np.diff(pts, axis=0).T)))
 
 
 _WITNESS_REACH = 3.0  # [cells] sampled from each end by the line-of-sight pre-filter
@@ -171,7 +130,7 @@ def los_prune(occupied, cells) -> np.ndarray:
     Returns:
         int ``[k, 2]`` key nodes, a subsequence of ``cells`` with the same endpoints.
     """
-    cells = _dedupe(_as_cells(cells))
+    cells = drop_repeats(_as_cells(cells))
     n = len(cells)
     if n < 3:
         return cells.copy()

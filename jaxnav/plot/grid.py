@@ -1,4 +1,5 @@
-"""Matplotlib figures (Agg canvas; no global backend change, no pyplot state)."""
+"""Map and plan figures (matplotlib Agg canvas; no global backend change, no pyplot
+state; files written atomically)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 
 from jaxnav.atomic import atomic_path
-from jaxnav.grid import GridMap
+from jaxnav.maps.grid import GridMap
 
 __all__ = ["draw_grid", "plot_plan"]
 
@@ -40,7 +41,7 @@ def plot_plan(grid: GridMap, result, path, title: str | None = None) -> Path:
 
     Args:
         grid: the map that was planned on.
-        result: a :class:`jaxnav.astar.PlanResult`.
+        result: a :class:`jaxnav.planning.astar.PlanResult`.
         path: output file (``.png``).
         title: figure title (default: map name, length and turns).
 

@@ -1,7 +1,7 @@
 """Mission figures and the mission GIF (matplotlib Agg canvas, Pillow writer).
 
 Every writer renders to a temporary file beside the target and moves it into place
-with ``os.replace``, so a reader never sees a half-written file.
+(:func:`jaxnav.atomic.atomic_path`), so a reader never sees a half-written file.
 """
 
 from __future__ import annotations
@@ -15,16 +15,11 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
 from jaxnav.atomic import atomic_path
-from jaxnav.grid import GridMap
-from jaxnav.plot import draw_grid
+from jaxnav.maps.grid import GridMap
+from jaxnav.planning.geometry import arc_lengths, polyline_curvature, turn_angles
+from jaxnav.plot.grid import draw_grid
 
-__all__ = [
-    "plot_mission",
-    "plot_missions",
-    "plot_curvature",
-    "animate_mission",
-    "polyline_curvature",
-]
+__all__ = ["plot_mission", "plot_missions", "plot_curvature", "animate_mission"]
 
 
 def _save(fig: Figure, path) -> Path:
@@ -68,7 +63,7 @@ def plot_mission(grid: GridMap, result, path, title: str | None = None, paths=()
 
     Args:
         grid: the map.
-        result: a :class:`jaxnav.mission.MissionResult`.
+        result: a :class:`jaxnav.mission.result.MissionResult`.
         path: output PNG.
         title: figure title (default: the outcome).
         paths: extra ``(label, xy [n, 2], color)`` polylines (e.g. other A* paths).
@@ -111,33 +106,6 @@ def plot_missions(grid: GridMap, results, labels, path, title: str = ""):
     return _save(fig, path)
 
 
-def polyline_curvature(xy, headings=None):
-    """Arc length [m] and absolute curvature [1/m] along a polyline.
-
-    Args:
-        xy: ``[n, 2]`` points [m].
-        headings: optional ``[n]`` headings [rad] (a trajectory); without them the
-            heading is the segment direction (a polyline's curvature is then zero on
-            segments and concentrated at the vertices, drawn as spikes of
-            ``|turn angle| / (mean adjacent segment length)``).
-
-    Returns:
-        ``(s [m-1], kappa [m-1])``: arc length at segment ends and curvature.
-    """
-    xy = np.asarray(xy, dtype=float)
-    ds = np.hypot(*np.diff(xy, axis=0).T)
-    s = np.cumsum(ds)
-    if headings is None:
-        th = np.arctan2(*np.diff(xy, axis=0).T[::-1])
-        turn = np.abs(np.angle(np.exp(1j * np.diff(th))))
-        kappa = np.zeros_like(ds)
-        mean_len = 0.5 * (ds[1:] + ds[:-1])
-        kappa[:-1] = turn / np.maximum(mean_len, 1e-9)
-        return s, kappa
-    dth = np.abs(np.angle(np.exp(1j * np.diff(np.asarray(headings, float)))))
-    return s, np.where(ds > 1e-6, dth / np.maximum(ds, 1e-6), 0.0)
-
-
 def plot_curvature(grid: GridMap, result, path, title: str = ""):
     """PNG: improved A* polyline vs fusion trajectory, and curvature along each."""
     fig = Figure(figsize=(11, 5))
@@ -149,10 +117,8 @@ def plot_curvature(grid: GridMap, result, path, title: str = ""):
     ax2 = fig.add_subplot(1, 2, 2)
     if result.plan is not None and result.plan.success:
         key = np.asarray(result.plan.key_xy, float)
-        s = np.cumsum(np.hypot(*np.diff(key, axis=0).T))[:-1]
-        th = np.arctan2(*np.diff(key, axis=0).T[::-1])
-        turn = np.abs(np.angle(np.exp(1j * np.diff(th))))
-        ax2.stem(s, turn, linefmt="C1-", markerfmt="C1o", basefmt=" ",
+        s = arc_lengths(key)[1:-1]  # at the interior vertices
+        ax2.stem(s, turn_angles(key), linefmt="C1-", markerfmt="C1o", basefmt=" ",
                  label="improved A* polyline: turn angle [rad] at each vertex "
                  "(curvature there is unbounded, 0 elsewhere)")  # fmt: skip
     traj = result.trajectory

@@ -27,8 +27,12 @@ from pathlib import Path
 
 import numpy as np
 
-from jaxnav import astar, keynodes
-from jaxnav.mapio import random_map, read_movingai_map, read_scen
+from jaxnav.maps.formats import read_movingai_map
+from jaxnav.maps.random import random_map
+from jaxnav.planning import astar
+from jaxnav.planning.geometry import polyline_length, turning_points
+from jaxnav.planning.route import A_STAR_KINDS, planner_options
+from jaxnav.planning.scen import read_scen
 
 SHARED = Path(__file__).resolve().parents[3] / "shared" / "data" / "movingai"
 MOVINGAI = [
@@ -104,8 +108,8 @@ def run(quick: bool) -> list[dict]:
     for case, grid, start, goal, reps in _queries(quick):
         base = {"case": case, "size": f"{grid.rows}x{grid.cols}", "repeats": reps}
         timings = {}
-        for name in ("traditional", "improved"):
-            opts = astar.planner_options(name)
+        for name in A_STAR_KINDS:
+            opts = planner_options(name)
             astar.plan(grid, start, goal, opts)  # warm the per-grid move cache
             t, res = _median_time(reps, astar.plan, grid, start, goal, opts)
             timings[name] = t
@@ -134,8 +138,8 @@ def run(quick: bool) -> list[dict]:
                     **base,
                     "planner": "networkx astar_path",
                     "time_ms": t * 1e3,
-                    "length": keynodes.polyline_length(cells),
-                    "turns": len(keynodes.turning_points(cells)),
+                    "length": polyline_length(cells),
+                    "turns": len(turning_points(cells)),
                     "expanded": None,
                 }
             )
@@ -151,8 +155,8 @@ def run(quick: bool) -> list[dict]:
                     **base,
                     "planner": "pyastar2d (C++, cuts corners)",
                     "time_ms": t * 1e3,
-                    "length": keynodes.polyline_length(p),
-                    "turns": len(keynodes.turning_points(p)),
+                    "length": polyline_length(p),
+                    "turns": len(turning_points(p)),
                     "expanded": None,
                 }
             )

@@ -8,8 +8,8 @@ Settings: T = 30 (dt 0.1 s, predict time 3 s), a 256 x 256 clearance field
 N = 63 (3 x 21, the paper's window) and N = 451 (11 x 41), batch
 B in {1, 64, 1024, 8192} (robots x weight settings, flattened), through
 :func:`jaxnav.batch.select_controls_flat` with its full info output. The NumPy
-reference (:mod:`jaxnav.dwa_numpy`) runs in the same process; it is slow, so only a
-few calls are timed. Rates use the median call time (``robot_steps_per_s``) and
+reference (:mod:`jaxnav.control.reference`) runs in the same process; it is slow, so
+only a few calls are timed. Rates use the median call time (``robot_steps_per_s``) and
 the fastest call (``robot_steps_per_s_best``); speed-ups are against PythonRobotics'
 61 robot-steps/s at N = 63 (measured on this machine, issue 3). Peak RSS is the
 process peak so far (rows run in order of increasing size), from
@@ -31,8 +31,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxnav import batch, dwa, dwa_numpy, presets
-from jaxnav.grid import make_grid
+from jaxnav import batch, presets
+from jaxnav.control import reference
+from jaxnav.maps.clearance import make_clearance_map
+from jaxnav.maps.grid import make_grid
 from jaxnav.types import DWAConfig, Obstacles, State, Weights
 
 PYTHONROBOTICS_STEPS_PER_S = 61.0  # dwa_control at N = 63 on this 2-core CPU (issue 3)
@@ -46,7 +48,7 @@ def _inputs(n_batch: int, seed: int = 0):
     rng = np.random.default_rng(seed)
     f32 = np.float32
     grid = make_grid(rng.random((256, 256)) < 0.02, resolution=0.1)
-    cmap = dwa.make_clearance_map(grid)
+    cmap = make_clearance_map(grid)
     pose = np.c_[rng.uniform(2, 23, (n_batch, 2)), rng.uniform(-np.pi, np.pi, n_batch)]
     vel = np.c_[rng.uniform(0, 1, n_batch), rng.uniform(-0.3, 0.3, n_batch)]
     states = State(jnp.asarray(pose, f32), jnp.asarray(vel, f32))
@@ -85,7 +87,7 @@ def _time_numpy(cfg: DWAConfig, n_calls: int):
         item = jax.tree_util.tree_map(lambda a, i=i: np.asarray(a[i]), (
             states, targets, obstacles, weights
         ))  # fmt: skip
-        dwa_numpy.select_control(
+        reference.select_control(
             item[0], item[1], item[2], np_cmap, item[3], robot, cfg
         )
     return n_calls / (time.perf_counter() - t0)

@@ -22,17 +22,22 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxnav import batch, dwa, mapio, mission, presets
-from jaxnav.grid import cell_to_world
-from jaxnav.scenario import ObstacleSpec
+from jaxnav import batch, presets
+from jaxnav.experiments.scenario import ObstacleSpec
+from jaxnav.maps.builtin import builtin_map
+from jaxnav.maps.clearance import make_clearance_map
+from jaxnav.maps.grid import cell_to_world
+from jaxnav.maps.random import random_map
+from jaxnav.mission.spec import MissionConfig, make_params, make_spec, stack_pytrees
+from jaxnav.planning.route import global_plan
 from jaxnav.types import Obstacles, State
 
 
 def _map():
     try:
-        return mapio.builtin_map("paper_45x45")
+        return builtin_map("paper_45x45")
     except ValueError:
-        return mapio.random_map(45, 45, 0.2, seed=0)
+        return random_map(45, 45, 0.2, seed=0)
 
 
 def make_specs(grid, n, cfg, seed=0):
@@ -40,12 +45,12 @@ def make_specs(grid, n, cfg, seed=0):
     rng = np.random.default_rng(seed)
     free = np.argwhere(~grid.occupied)
     robot = presets.paper_robot()
-    params = mission.make_params(max_time=1e6, stuck_time=1e6)  # run every step
+    params = make_params(max_time=1e6, stuck_time=1e6)  # run every step
     specs = []
     while len(specs) < n:
         a, b = free[rng.choice(len(free), 2, replace=False)]
         start, goal = cell_to_world(grid, a), cell_to_world(grid, b)
-        targets, plan = mission.global_plan(grid, start, goal, "improved", 0.2)
+        targets, plan = global_plan(grid, start, goal, "improved", 0.2)
         if plan is None or not plan.success or len(targets) > cfg.max_key_nodes:
             continue
         path = plan.xy
@@ -55,10 +60,8 @@ def make_specs(grid, n, cfg, seed=0):
             vx, vy = rng.normal(0, 0.2, 2)
             obs.append(ObstacleSpec(x, y, 0.3, vx, vy, rng.uniform(0, 20)))
         theta = rng.uniform(-np.pi, np.pi)
-        specs.append(
-            mission.make_spec((*start, theta), goal, targets, obs, robot, params, cfg)
-        )
-    return jax.tree.map(lambda *x: np.stack(x), *specs)
+        specs.append(make_spec((*start, theta), goal, targets, obs, robot, params, cfg))
+    return stack_pytrees(specs)
 
 
 def _time(fn, repeats):
@@ -80,8 +83,8 @@ def main():
     batches = (1024,) if args.quick else (64, 1024)
     repeats = 1 if args.quick else 2
     grid = _map()
-    cmap = dwa.make_clearance_map(grid)
-    cfg = mission.MissionConfig(max_steps=steps, max_key_nodes=32)
+    cmap = make_clearance_map(grid)
+    cfg = MissionConfig(max_steps=steps, max_key_nodes=32)
     weights1 = presets.paper_weights()
     rows = []
     for b in batches:

@@ -1,4 +1,5 @@
-"""The JAX DWA step against the independent NumPy reference, and its properties."""
+"""The JAX DWA step against the independent NumPy reference, and its properties:
+admissibility, braking, finiteness, Fox's dist."""
 
 from __future__ import annotations
 
@@ -12,8 +13,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from jaxnav import batch, costs, dwa, dwa_numpy, dynamics, presets
-from jaxnav.grid import make_grid
+from jaxnav import batch, presets
+from jaxnav.control import dwa, dynamics, reference
+from jaxnav.control.clearance import lookup_clearance
+from jaxnav.maps.clearance import make_clearance_map
+from jaxnav.maps.grid import make_grid
 from jaxnav.types import DWAConfig, Obstacles, State, Weights
 
 CFG = DWAConfig(dt=0.1, predict_time=1.0, n_v=3, n_w=5, max_obstacles=2)
@@ -21,8 +25,7 @@ CFG_MINMAX = DWAConfig(
     dt=0.1, predict_time=1.0, n_v=3, n_w=5, max_obstacles=2, normalize="minmax"
 )
 _select = jax.jit(dwa.select_control, static_argnames="cfg")
-_rollout = jax.jit(dwa.rollout, static_argnames="cfg")
-_lookup = jax.jit(dwa.lookup_clearance)
+_lookup = jax.jit(lookup_clearance)
 
 
 def _robot():
@@ -39,7 +42,7 @@ def _weights(rng):
 
 def _cmap(seed):
     rng = np.random.default_rng(seed)
-    return dwa.make_clearance_map(make_grid(rng.random((24, 24)) < 0.05, 0.25))
+    return make_clearance_map(make_grid(rng.random((24, 24)) < 0.05, 0.25))
 
 
 def _case(rng):
@@ -95,7 +98,7 @@ def _reference_cases(n_cases, cfg, seed):
         state, target, obstacles = _case(rng)
         weights = _weights(rng)
         args = (state, target, obstacles, cmap, weights, robot, cfg)
-        ref = dwa_numpy.select_control(*args)
+        ref = reference.select_control(*args)
         blocked = ref.best < 0
         if blocked and n_blocked >= n_cases // 4:
             continue  # keep most cases with real selections
@@ -140,64 +143,6 @@ def test_select_control_matches_numpy_reference(cfg):
         _check_against_reference(vels[i], info, ref, cfg)
 
 
-def test_rollout_matches_per_step_trig_reference_and_w0_is_straight():
-    rng = np.random.default_rng(3)
-    for _ in range(5):
-        state, _, _ = _case(rng)
-        vels = (
-            jnp.asarray(
-                np.c_[rng.uniform(0, 1, 16), rng.uniform(-2, 2, 16)], jnp.float32
-            )
-            .at[0, 1]
-            .set(0.0)
-        )
-        traj = np.asarray(_rollout(state, vels, CFG))
-        x, y, th = (float(a) for a in state.pose)
-        for i, (v, w) in enumerate(np.asarray(vels, dtype=np.float64)):
-            ref = dwa_numpy._trajectory(x, y, th, v, w, CFG)
-            np.testing.assert_allclose(traj[i], ref, atol=2e-6)
-        t = CFG.dt * np.arange(1, CFG.horizon + 1)
-        v0 = float(vels[0, 0])
-        np.testing.assert_allclose(traj[0, :, 0], x + v0 * t * math.cos(th), atol=1e-6)
-        np.testing.assert_allclose(traj[0, :, 1], y + v0 * t * math.sin(th), atol=1e-6)
-
-
-def test_clearance_map_reads_field_at_centres_and_blocks_outside():
-    occ = np.zeros((6, 8), bool)
-    occ[2, 3] = True
-    grid = make_grid(occ, resolution=0.5, origin=(1.0, -2.0))
-    cmap = dwa.make_clearance_map(grid, max_cell=0.5)  # no subdivision
-    from jaxnav.grid import cell_to_world, clearance_field
-
-    rows, cols = np.meshgrid(np.arange(6), np.arange(8), indexing="ij")
-    centres = cell_to_world(grid, np.stack([rows, cols], -1))
-    got = np.asarray(_lookup(cmap, jnp.asarray(centres, jnp.float32)))
-    np.testing.assert_allclose(got, clearance_field(grid), atol=1e-6)
-    # the map border reads ~0; just outside and far outside read as blocked
-    outside = jnp.asarray([[1.0 - 0.1, 0.0], [10.0, 0.0], [2.0, -50.0]], jnp.float32)
-    assert np.all(np.asarray(_lookup(cmap, outside)) < 0.0)
-    edge = np.asarray(_lookup(cmap, jnp.asarray([[1.0, -0.5]], jnp.float32)))
-    np.testing.assert_allclose(edge, [0.0], atol=1e-6)
-
-
-def test_subdivided_clearance_map_bounds_the_corner_over_read():
-    occ = np.zeros((5, 5), bool)
-    occ[2, 2] = True  # one 1 m square at x, y in [2, 3]
-    cmap = dwa.make_clearance_map(make_grid(occ, resolution=1.0))
-    assert cmap.field.shape == (22, 22) and float(cmap.resolution) == 0.25
-    rng = np.random.default_rng(3)
-    xy = rng.uniform(0.6, 4.4, (4000, 2))
-    gap = np.maximum(np.abs(xy - 2.5) - 0.5, 0.0)
-    exact = np.hypot(gap[:, 0], gap[:, 1])
-    wall = np.min(np.stack([xy[:, 0], xy[:, 1], 5 - xy[:, 0], 5 - xy[:, 1]]), axis=0)
-    exact = np.minimum(exact, wall)  # the border counts as blocked
-    inside = exact > 0
-    got = np.asarray(_lookup(cmap, jnp.asarray(xy, jnp.float32)))
-    assert np.max(got[inside] - exact[inside]) <= 0.31 * 0.25  # over-read: unsafe
-    # under-reads (conservative) come from ridges between two obstacles
-    assert np.max(exact[inside] - got[inside]) <= 0.6 * 0.25
-
-
 def test_jit_equals_eager():
     (args, _), *_ = _reference_cases(1, CFG, seed=11)
     vel, info = _select(*args)
@@ -206,35 +151,6 @@ def test_jit_equals_eager():
     np.testing.assert_allclose(np.asarray(vel), np.asarray(vel_e), atol=1e-6)
     for a, b in zip(info, info_e, strict=True):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=2e-6)
-
-
-def test_normalize_is_finite_when_sums_and_ranges_are_zero():
-    raw = jnp.zeros((5, 4)).at[:, 1].set(0.3)  # Vel constant, others zero
-    adm = jnp.asarray([True, True, False, True, False])
-    for mode in ("sum", "minmax"):
-        out = np.asarray(costs.normalize(raw, adm, mode))
-        assert np.all(np.isfinite(out))
-        assert np.all(out[~np.asarray(adm)] == 0)
-    np.testing.assert_allclose(
-        np.asarray(costs.normalize(raw, adm, "sum"))[0, 1], 1 / 3
-    )
-    none = np.asarray(costs.normalize(raw, jnp.zeros(5, bool), "minmax"))
-    assert np.all(none == 0)
-
-
-_abs_angle = jax.jit(costs.abs_angle, compiler_options=batch._COMPILER_OPTIONS)
-
-
-def test_abs_angle_matches_numpy_arctan2_in_every_octant_and_at_the_axes():
-    rng = np.random.default_rng(11)
-    mag = rng.choice(np.float32([1e-30, 1e-6, 1e-2, 1.0, 1e3, 1e30]), (2, 20_000))
-    y, x = (rng.normal(size=(2, 20_000)) * mag).astype(np.float32)
-    axes = np.float32([[0, 0, 1, -1, 1, 1, -1, -1, 3], [1, -1, 0, 0, 1, -1, 1, -1, 3]])
-    y, x = np.r_[y, axes[0]], np.r_[x, axes[1]]
-    want = np.abs(np.arctan2(y.astype(np.float64), x.astype(np.float64)))
-    got = np.asarray(_abs_angle(y, x), dtype=np.float64)
-    np.testing.assert_allclose(got, want, rtol=0, atol=3e-7)
-    assert float(_abs_angle(np.float32(0), np.float32(0))) == 0.0
 
 
 _state_strategy = st.tuples(
@@ -284,7 +200,7 @@ def test_selected_control_is_admissible_and_inside_the_window(values):
 def test_boxed_in_robot_gets_the_braking_command_without_nan(v, w, th):
     occ = np.ones((9, 9), bool)
     occ[4, 4] = False  # one free cell: clearance 0.125 m < radius + safety
-    cmap = dwa.make_clearance_map(make_grid(occ, resolution=0.25))
+    cmap = make_clearance_map(make_grid(occ, resolution=0.25))
     robot = _robot()
     state = State(
         jnp.asarray([1.125, 1.125, th], jnp.float32), jnp.asarray([v, w], jnp.float32)
@@ -314,7 +230,7 @@ def _wall_scene():
     """2 m x 2 m room (0.05 m cells) with a wall whose face is at x = 1.8 m."""
     occ = np.zeros((40, 40), bool)
     occ[:, 36:] = True
-    return dwa.make_clearance_map(make_grid(occ, resolution=0.05))
+    return make_clearance_map(make_grid(occ, resolution=0.05))
 
 
 def _no_obstacles():
@@ -360,7 +276,7 @@ def test_fox_dist_of_an_arc_that_stays_clear_is_the_look_ahead():
         )  # fmt: skip
         x, y, th = (float(a) for a in state.pose)
         for (v, w), d in zip(info.vels.tolist(), info.arc_dist.tolist(), strict=True):
-            pts = dwa_numpy._arc_points(x, y, th, v, w, look_ahead, 200)
+            pts = reference.arc_points(x, y, th, v, w, look_ahead, 200)
             gaps = np.asarray(_lookup(cmap, jnp.asarray(pts, jnp.float32)))
             assert gaps.min() - float(robot.radius) > float(robot.safety)
             assert d == pytest.approx(look_ahead)

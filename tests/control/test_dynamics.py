@@ -9,7 +9,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxnav import dynamics, presets
+from jaxnav import presets
+from jaxnav.control import dynamics
 from jaxnav.types import DWAConfig, State
 
 _step = jax.jit(dynamics.step)

@@ -1,15 +1,14 @@
-"""The main job on its reduced setting writes every output."""
+"""The main job on its reduced setting writes every output and resumes its stages."""
 
 from __future__ import annotations
 
 import csv
 import json
 
-import numpy as np
 import pytest
 
-from jaxnav import randomstudy
-from jaxnav.reproduce import METHODS, reproduce
+from jaxnav.experiments import paper
+from jaxnav.experiments.random_suite import METHODS
 
 
 def _rows(folder, name):
@@ -21,7 +20,7 @@ def quick_run(tmp_path_factory):
     """One reduced run shared by the tests (the resume test reruns into it and
     leaves it complete)."""
     folder = tmp_path_factory.mktemp("reproduce")
-    return folder, reproduce(folder, quick=True, progress=False)
+    return folder, paper.reproduce(folder, quick=True, progress=False)
 
 
 def test_reproduce_quick_writes_all_files(quick_run):
@@ -58,8 +57,6 @@ def test_reproduce_quick_writes_all_files(quick_run):
 def test_reproduce_resumes_finished_stages_and_recomputes_a_lost_one(
     quick_run, monkeypatch
 ):
-    from jaxnav import reproduce as rep
-
     tmp_path, first = quick_run
     assert first["settings"]["resumed_stages"] == []
     saved = json.loads((tmp_path / "results.json").read_text())
@@ -69,12 +66,16 @@ def test_reproduce_resumes_finished_stages_and_recomputes_a_lost_one(
     def must_not_run(*a, **k):
         raise AssertionError("a finished stage was recomputed")
 
-    monkeypatch.setattr(rep, "astar_tables", must_not_run)
-    monkeypatch.setattr(rep, "random_study", must_not_run)
-    original = rep._figure_runs
-    monkeypatch.setattr(rep, "_figure_runs",
-                        lambda *a: calls.append(1) or original(*a))  # fmt: skip
-    again = rep.reproduce(tmp_path, quick=True, progress=False)
+    monkeypatch.setattr(paper, "astar_tables", must_not_run)
+    monkeypatch.setattr(paper, "random_study", must_not_run)
+    original = paper.figure_runs
+
+    def counted(*args):
+        calls.append(1)
+        return original(*args)
+
+    monkeypatch.setattr(paper, "figure_runs", counted)
+    again = paper.reproduce(tmp_path, quick=True, progress=False)
     assert again["settings"]["resumed_stages"] == ["tables", "random"]
     assert len(calls) == 1 and (tmp_path / "fig9.png").is_file()
     resaved = json.loads((tmp_path / "results.json").read_text())
@@ -89,44 +90,3 @@ def test_reproduce_resumes_finished_stages_and_recomputes_a_lost_one(
         return out
 
     assert untimed(resaved["figures"]) == untimed(saved["figures"])  # same missions
-
-
-def _corridor_grid(width_rows: int):
-    from jaxnav.grid import GridMap
-
-    occ = np.ones((2 + width_rows, 12), dtype=bool)
-    occ[1:-1, :] = False
-    return GridMap(occ, 1.0, (0.0, 0.0))
-
-
-def test_blocked_detects_a_disc_filling_a_one_cell_corridor():
-    grid = _corridor_grid(1)  # centreline clearance 0.5 m
-    start, goal = (0.5, 1.5), (11.5, 1.5)
-    assert not randomstudy.blocked(grid, start, goal, [], need=0.4)
-    assert randomstudy.blocked(grid, start, goal, [(6.0, 1.5, 0.3)], need=0.4)
-    # a 3-cell corridor leaves 1.2 m beside a centred disc: passable
-    wide = _corridor_grid(3)
-    assert not randomstudy.blocked(wide, (0.5, 2.5), (11.5, 2.5), [(6.0, 1.6, 0.3)],
-                                   need=0.4)  # fmt: skip
-
-
-def test_passable_placement_leaves_room_around_every_disc():
-    from jaxnav.grid import clearance_field
-
-    found = 0
-    for seed in range(6):
-        sc = randomstudy.study_scenario(seed, density=0.2, placement="passable")
-        if sc is None:
-            continue
-        grid, start, goal, obs = sc
-        found += 1
-        field = clearance_field(grid)
-        assert len(obs) == 4
-        for o in obs:
-            # nearest cell centre's clearance minus the half-diagonal bounds it
-            r, c = int(o.y), int(o.x)
-            assert field[r, c] >= 0.3 + 0.8 - 0.75
-            assert np.hypot(o.x - start[0], o.y - start[1]) >= randomstudy.TRIGGER
-        discs = [(o.x, o.y, o.radius) for o in obs]
-        assert not randomstudy.blocked(grid, start[:2], goal, discs, 0.4)
-    assert found >= 2

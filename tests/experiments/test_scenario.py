@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jaxnav.scenario import ScenarioError, load_scenario, parse_scenario
+from jaxnav.experiments.scenario import ScenarioError, load_scenario, parse_scenario
 
 ROWS = ["@@@@@@@@", "@......@", "@..@@..@", "@......@", "@@@@@@@@"]
 

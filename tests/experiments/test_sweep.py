@@ -1,5 +1,5 @@
-"""Study files and resumable sweeps: validation, the crossed missions, agreement with
-single missions, resuming, refusing a different study, and the CLI."""
+"""Resumable sweeps: the crossed missions, agreement with single missions, resuming,
+refusing a different study, and the CLI."""
 
 from __future__ import annotations
 
@@ -8,49 +8,18 @@ import dataclasses
 import numpy as np
 import pandas as pd
 import pytest
-from helpers import ROOM_ROWS
 
-from jaxnav import cli, mission, study, sweep
-from jaxnav.scenario import ScenarioError, parse_scenario
-
-ROWS = ROOM_ROWS  # the 12 x 18 room of tests/helpers.py
-ROOM = {
-    "map": {"rows": ROWS},
-    "start": {"x": 2.5, "y": 6.0},
-    "goal": {"x": 15.5, "y": 6.0},
-    "planner": {"max_time": 30.0},
-}
-STUDY = """
-[study]
-chunk = 8
-[suite]
-scenarios = ["room.toml"]
-[[planners]]
-kind = "traditional"
-[[planners]]
-name = "improved-lin2"
-kind = "improved"
-weight = "linear"
-lam = 2.0
-[weights]
-heading = [0.2, 0.4]
-clearance = [0.3, 0.5]
-smooth = [0.0, 0.2]
-"""
-
-
-def _toml_room() -> str:
-    rows = ",\n  ".join(f'"{r}"' for r in ROWS)
-    return (
-        f"[map]\nrows = [\n  {rows},\n]\n[start]\nx = 2.5\ny = 6.0\n"
-        "[goal]\nx = 15.5\ny = 6.0\n[planner]\nmax_time = 30.0\n"
-    )
+from jaxnav import cli
+from jaxnav.experiments import study, sweep
+from jaxnav.experiments.scenario import ScenarioError, parse_scenario
+from jaxnav.mission.result import simulate
+from tests.experiments.rooms import ROOM, STUDY, toml_room
 
 
 @pytest.fixture(scope="module")
 def study_dir(tmp_path_factory):
     d = tmp_path_factory.mktemp("study")
-    (d / "room.toml").write_text(_toml_room(), encoding="utf-8")
+    (d / "room.toml").write_text(toml_room(), encoding="utf-8")
     (d / "study.toml").write_text(STUDY, encoding="utf-8")
     return d
 
@@ -59,36 +28,6 @@ def study_dir(tmp_path_factory):
 def first_run(study_dir):
     st = study.load_study(study_dir / "study.toml")
     return st, sweep.run_study(st, study_dir / "out", progress=False)
-
-
-def _parse(tmp_path, **sections):
-    (tmp_path / "room.toml").write_text(_toml_room(), encoding="utf-8")
-    data = {"suite": {"scenarios": ["room.toml"]}, **sections}
-    return study.parse_study(data, source="s.toml", base_dir=tmp_path)
-
-
-@pytest.mark.parametrize(
-    "sections, needle",
-    [
-        ({"weights": {"alpha": [1.0]}}, "weights.alpha = [1.0]: unknown key"),
-        ({"weights": {"smooth": [0.1, -1]}}, "weights.smooth[1] = -1"),
-        ({"weights": {"heading": []}}, "weights.heading = []"),
-        ({"weights": {"heading": ["x"]}}, "weights.heading[0] = 'x'"),
-        ({"study": {"chunk": 0}}, "study.chunk = 0"),
-        ({"study": {"chunk": 2.5}}, "study.chunk = 2.5"),
-        ({"planners": [{"kind": "dijkstra"}]}, "planners[0].kind = 'dijkstra'"),
-        ({"planners": [{"kind": "improved", "weight": "cubic"}]}, "planners[0].weight"),
-        ({"planners": [{"kind": "improved"}, {"kind": "improved"}]}, "used twice"),
-        ({"suite": {"scenarios": ["nope.toml"]}}, "suite.scenarios[0] = 'nope.toml'"),
-        ({"suite": {"random": {"seed": 1}}}, "suite.random.n is required"),
-        ({"suite": {}}, "needs scenarios"),
-    ],
-)
-def test_bad_study_names_file_key_and_value(tmp_path, sections, needle):
-    with pytest.raises(ScenarioError) as err:
-        _parse(tmp_path, **sections)
-    assert str(err.value).startswith("s.toml: ")
-    assert needle in str(err.value)
 
 
 def test_study_crosses_weights_with_paper_defaults_and_lists_missions(first_run):
@@ -115,7 +54,7 @@ def test_sweep_rows_equal_single_missions(first_run):
             {**ROOM, "weights": weights, "planner": {**ROOM["planner"],
              "global": "traditional"}}, "room"
         )  # fmt: skip
-        single = mission.simulate(scen)
+        single = simulate(scen)
         assert row["reason"] == single.reason
         np.testing.assert_allclose(row["time_s"], float(single.metrics.time_s))
         np.testing.assert_allclose(
@@ -136,8 +75,8 @@ def test_resume_recomputes_only_the_missing_chunk_and_gives_the_same_table(
     (res.out_dir / "parts" / "part-00001.parquet").unlink()
     (res.out_dir / "results.parquet").unlink()
     calls = []
-    original = sweep._run_chunk
-    monkeypatch.setattr(sweep, "_run_chunk", lambda *a: calls.append(1) or original(*a))
+    original = sweep.run_chunk
+    monkeypatch.setattr(sweep, "run_chunk", lambda *a: calls.append(1) or original(*a))
     again = sweep.run_study(study.load_study(study_dir / "study.toml"), res.out_dir,
                             progress=False)  # fmt: skip
     assert len(calls) == 1 and again.n_resumed == 1
@@ -150,7 +89,7 @@ def test_interrupted_sweep_keeps_finished_chunks_and_resumes(
     first_run, study_dir, tmp_path, monkeypatch
 ):
     st, res = first_run
-    original = sweep._run_chunk
+    original = sweep.run_chunk
     calls = []
 
     def fail_second(*a):
@@ -159,12 +98,12 @@ def test_interrupted_sweep_keeps_finished_chunks_and_resumes(
             raise KeyboardInterrupt
         return original(*a)
 
-    monkeypatch.setattr(sweep, "_run_chunk", fail_second)
+    monkeypatch.setattr(sweep, "run_chunk", fail_second)
     with pytest.raises(KeyboardInterrupt):
         sweep.run_study(st, tmp_path / "out", progress=False)
     files = sorted(p.name for p in (tmp_path / "out").rglob("*") if p.is_file())
     assert files == ["part-00000.parquet", "study.json"]  # no temporaries, no table
-    monkeypatch.setattr(sweep, "_run_chunk", original)
+    monkeypatch.setattr(sweep, "run_chunk", original)
     done = sweep.run_study(st, tmp_path / "out", progress=False)
     assert done.n_resumed == 1
     pd.testing.assert_frame_equal(done.table, res.table)  # same inputs, same rows
@@ -185,7 +124,7 @@ def test_cli_sweep_runs_and_reports_bad_input_in_one_line(
                      str(res.out_dir), "--no-progress"]) == 0  # fmt: skip
     out = capsys.readouterr().out
     assert "16 missions in 2 chunks (2 resumed)" in out
-    (tmp_path / "room.toml").write_text(_toml_room(), encoding="utf-8")
+    (tmp_path / "room.toml").write_text(toml_room(), encoding="utf-8")
     bad = tmp_path / "bad.toml"
     bad.write_text('[suite]\nscenarios = ["room.toml"]\n[weights]\nphi = 1\n')
     assert cli.main(["sweep", str(bad), "--out", str(tmp_path / "o")]) == 2

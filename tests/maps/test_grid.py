@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from jaxnav.grid import (
+from jaxnav.maps.grid import (
     GridMap,
     cell_to_world,
     clearance_field,

@@ -10,10 +10,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from jaxnav import astar, keynodes
-from jaxnav.astar import AStarOptions, HeuristicWeight, plan
-from jaxnav.grid import GridMap, make_grid
-from jaxnav.mapio import read_movingai_map, read_scen, rows_to_grid
+from jaxnav.maps.formats import read_movingai_map, rows_to_grid
+from jaxnav.maps.grid import GridMap, make_grid
+from jaxnav.planning import astar
+from jaxnav.planning.astar import AStarOptions, HeuristicWeight, plan
+from jaxnav.planning.geometry import turning_points
+from jaxnav.planning.keynodes import segment_free
+from jaxnav.planning.scen import read_scen
+from tests.helpers import sampled_crossings
 
 SQ2 = math.sqrt(2.0)
 ALL_OPTIONS = [
@@ -49,23 +53,6 @@ def _assert_steps_legal(occ: np.ndarray, cells: np.ndarray) -> None:
         assert not occ[r1, c1]
         if dr and dc:
             assert not occ[r0 + dr, c0] and not occ[r0, c0 + dc], "corner cut"
-
-
-def _sampled_crossings(occ: np.ndarray, points, step: float = 0.01) -> int:
-    """Independent fine-sampling checker (see test_keynodes): samples of the polyline
-    through cell centres strictly inside blocked cells."""
-    xy = np.asarray(points, float)[:, ::-1] + 0.5
-    bad = 0
-    for a, b in zip(xy[:-1], xy[1:], strict=True):
-        n = max(2, int(np.hypot(*(b - a)) / step) + 1)
-        s = a + np.linspace(0, 1, n)[:, None] * (b - a)
-        inside = (s % 1.0 > 1e-9).all(axis=1)
-        r, c = np.floor(s[:, 1]).astype(int), np.floor(s[:, 0]).astype(int)
-        bad += int((occ[r, c] & inside).sum())
-    return bad
-
-
-# ----------------------------------------------------------------- hand-drawn maps
 
 
 def test_open_grid_diagonal_is_straight_with_no_turns():
@@ -194,11 +181,11 @@ def test_pruning_keeps_the_five_nearest_directions():
         for d_col in range(-9, 10):
             if d_row == d_col == 0:
                 continue
-            k = astar._nearest_direction(d_row, d_col)
-            arc = tuple(sorted((k + j) % 8 for j in range(-2, 3)))
-            assert arc == astar.kept_directions(d_row, d_col), (d_row, d_col)
-            mask = astar._ARC_MASKS[k]
-            assert tuple(i for i in range(8) if mask >> i & 1) == arc
+            kept = astar.kept_directions(d_row, d_col)
+            # the search's bit-mask rule keeps the same set as the reference rule
+            assert astar.pruned_directions(d_row, d_col) == kept, (d_row, d_col)
+            arcs = [tuple(sorted((k + j) % 8 for j in range(-2, 3))) for k in range(8)]
+            assert kept in arcs  # 5 consecutive directions
 
 
 def test_pruning_on_an_axis_keeps_the_two_perpendicular_directions():
@@ -217,14 +204,6 @@ def test_heuristic_weight_families():
     assert HeuristicWeight("linear", 2.0)(0.25) == pytest.approx(1.5)
     with pytest.raises(ValueError, match="kind"):
         HeuristicWeight("quadratic")
-
-
-def test_planner_options_by_name():
-    assert astar.planner_options("traditional") == AStarOptions.traditional()
-    imp = astar.planner_options("improved")
-    assert imp.prune and imp.key_nodes and imp.weight == HeuristicWeight("exp", 1.0)
-    with pytest.raises(ValueError, match="unknown planner 'fast'"):
-        astar.planner_options("fast")
 
 
 def test_options_are_hashable_static_config():
@@ -284,11 +263,11 @@ def test_every_variant_succeeds_iff_a_path_exists_and_key_path_is_free(
     if not res.success:
         return
     _assert_steps_legal(occ, res.cells)
-    assert _sampled_crossings(occ, res.key_cells) == 0
+    assert sampled_crossings(occ, res.key_cells) == 0
     for a, b in zip(res.key_cells[:-1], res.key_cells[1:], strict=True):
-        assert keynodes.segment_free(occ, a, b)
+        assert segment_free(occ, a, b)
     assert res.length <= res.cell_length + 1e-9
-    assert res.turns == len(keynodes.turning_points(res.key_cells))
+    assert res.turns == len(turning_points(res.key_cells))
     np.testing.assert_array_equal(res.key_cells[[0, -1]], [start, goal])
 
 
@@ -383,4 +362,4 @@ def test_512_maps_improved_variants_succeed(shared_data, folder, name):
         res = plan(grid, p.start[::-1], p.goal[::-1], AStarOptions.improved())
         assert res.success
         assert res.length <= res.cell_length + 1e-9
-        assert _sampled_crossings(grid.occupied, res.key_cells, step=0.05) == 0
+        assert sampled_crossings(grid.occupied, res.key_cells, step=0.05) == 0

@@ -9,9 +9,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from jaxnav import keynodes
-from jaxnav.grid import make_grid
+from jaxnav.maps.grid import make_grid
+from jaxnav.planning import keynodes
 from jaxnav.types import KeyNodes
+from tests.helpers import sampled_crossings
 
 
 def _exact_reference_free(occ: np.ndarray, p0, p1) -> bool:
@@ -37,20 +38,6 @@ def _exact_reference_free(occ: np.ndarray, p0, p1) -> bool:
         if ok and lo <= hi:
             return False
     return True
-
-
-def _sampled_crossings(occ: np.ndarray, points, step: float = 0.01) -> int:
-    """Independent fine-sampling checker: number of sample points of the polyline
-    (cells, vertex = centre) lying strictly inside a blocked cell."""
-    xy = np.asarray(points, float)[:, ::-1] + 0.5
-    bad = 0
-    for a, b in zip(xy[:-1], xy[1:], strict=True):
-        n = max(2, int(np.hypot(*(b - a)) / step) + 1)
-        s = a + np.linspace(0, 1, n)[:, None] * (b - a)
-        inside = (s % 1.0 > 1e-9).all(axis=1)  # not on a cell edge
-        r, c = np.floor(s[:, 1]).astype(int), np.floor(s[:, 0]).astype(int)
-        bad += int((occ[r, c] & inside).sum())
-    return bad
 
 
 def test_segment_touching_only_a_blocked_corner_is_blocked():
@@ -115,17 +102,6 @@ def test_remove_collinear_keeps_endpoints_and_turns():
     np.testing.assert_array_equal(keynodes.remove_collinear([(3, 3)]), [(3, 3)])
 
 
-def test_turning_points_counts_direction_changes_including_reversal():
-    pts = [(0, 0), (0, 1), (0, 2), (1, 2), (1, 2), (0, 2)]
-    np.testing.assert_array_equal(keynodes.turning_points(pts), [2, 3])
-    assert len(keynodes.turning_points([(0, 0), (5, 5)])) == 0
-
-
-def test_polyline_length():
-    assert keynodes.polyline_length([(0, 0), (3, 4), (3, 5)]) == pytest.approx(6.0)
-    assert keynodes.polyline_length([(1, 1)]) == 0.0
-
-
 def test_los_prune_straightens_an_open_staircase():
     occ = np.zeros((6, 6), bool)
     cells = [(0, 0), (0, 1), (1, 2), (1, 3), (2, 4), (3, 5), (5, 5)]
@@ -173,7 +149,7 @@ def test_los_prune_output_is_a_free_subsequence(seed, n):
     for a, b, ia, ib in zip(out[:-1], out[1:], idx[:-1], idx[1:], strict=True):
         if ib > ia + 1:  # a shortcut: must be free
             assert _exact_reference_free(occ, tuple(a), tuple(b))
-            assert _sampled_crossings(occ, [a, b]) == 0
+            assert sampled_crossings(occ, [a, b]) == 0
 
 
 def test_extract_key_nodes_margin_uses_inflated_map():

@@ -1,0 +1,63 @@
+"""Fingerprinted records: a stage is reused under the same stamp and recomputed
+otherwise; a folder's manifest refuses another study; writes leave no temporary."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from jaxnav.experiments import records
+from jaxnav.experiments.scenario import ScenarioError
+
+
+def test_stamp_adds_the_result_versions_and_fingerprints_the_record():
+    fp, record = records.stamp({"key": {"n": 3}})
+    assert set(record["versions"]) == set(records.RESULT_VERSIONS)
+    assert fp == records.fingerprint(record)
+    assert fp != records.stamp({"key": {"n": 4}})[0]
+    assert records.fingerprint({"a": 1, "b": 2}) == records.fingerprint(
+        {"b": 2, "a": 1}
+    )
+
+
+def test_stage_is_reused_until_its_key_a_needed_file_or_fresh_changes(tmp_path):
+    calls = []
+
+    def compute():
+        calls.append(1)
+        return {"value": (1, 2), "n": len(calls)}
+
+    (tmp_path / "fig.png").write_bytes(b"png")
+    first, reused = records.stage(tmp_path, "s", {"k": 1}, compute, ["fig.png"])
+    assert not reused and first == {"value": [1, 2], "n": 1}  # as JSON reads back
+    again, reused = records.stage(tmp_path, "s", {"k": 1}, compute, ["fig.png"])
+    assert reused and again == first and len(calls) == 1
+    assert records.stage(tmp_path, "s", {"k": 2}, compute)[1] is False  # new key
+    assert records.stage(tmp_path, "s", {"k": 2}, compute, fresh=True)[1] is False
+    (tmp_path / "fig.png").unlink()
+    assert records.stage(tmp_path, "s", {"k": 2}, compute, ["fig.png"])[1] is False
+    assert len(calls) == 4
+    saved = json.loads((tmp_path / "stages" / "s.json").read_text())
+    assert (
+        saved["key"] == {"k": 2}
+        and saved["fingerprint"] == records.stamp({"key": {"k": 2}})[0]
+    )
+
+
+def test_an_unreadable_stage_is_recomputed(tmp_path):
+    (tmp_path / "stages").mkdir()
+    (tmp_path / "stages" / "s.json").write_text("{not json")
+    assert records.saved_fingerprint(tmp_path / "stages" / "s.json") is None
+    result, reused = records.stage(tmp_path, "s", {}, lambda: 7)
+    assert (result, reused) == (7, False)
+
+
+def test_claim_writes_once_and_refuses_another_fingerprint(tmp_path):
+    path = tmp_path / "out" / "study.json"
+    records.claim(path, {"fingerprint": "abc", "x": 1})
+    records.claim(path, {"fingerprint": "abc", "x": 2})  # same study: resume
+    assert json.loads(path.read_text())["x"] == 1
+    with pytest.raises(ScenarioError, match=r"study.json: fingerprint = 'abc'"):
+        records.claim(path, {"fingerprint": "def"})
+    assert sorted(p.name for p in path.parent.iterdir()) == ["study.json"]

@@ -1,0 +1,39 @@
+"""Study files: every key validated, errors naming the file, key and value."""
+
+from __future__ import annotations
+
+import pytest
+
+from jaxnav.experiments import study
+from jaxnav.experiments.scenario import ScenarioError
+from tests.experiments.rooms import toml_room
+
+
+def _parse(tmp_path, **sections):
+    (tmp_path / "room.toml").write_text(toml_room(), encoding="utf-8")
+    data = {"suite": {"scenarios": ["room.toml"]}, **sections}
+    return study.parse_study(data, source="s.toml", base_dir=tmp_path)
+
+
+@pytest.mark.parametrize(
+    "sections, needle",
+    [
+        ({"weights": {"alpha": [1.0]}}, "weights.alpha = [1.0]: unknown key"),
+        ({"weights": {"smooth": [0.1, -1]}}, "weights.smooth[1] = -1"),
+        ({"weights": {"heading": []}}, "weights.heading = []"),
+        ({"weights": {"heading": ["x"]}}, "weights.heading[0] = 'x'"),
+        ({"study": {"chunk": 0}}, "study.chunk = 0"),
+        ({"study": {"chunk": 2.5}}, "study.chunk = 2.5"),
+        ({"planners": [{"kind": "dijkstra"}]}, "planners[0].kind = 'dijkstra'"),
+        ({"planners": [{"kind": "improved", "weight": "cubic"}]}, "planners[0].weight"),
+        ({"planners": [{"kind": "improved"}, {"kind": "improved"}]}, "used twice"),
+        ({"suite": {"scenarios": ["nope.toml"]}}, "suite.scenarios[0] = 'nope.toml'"),
+        ({"suite": {"random": {"seed": 1}}}, "suite.random.n is required"),
+        ({"suite": {}}, "needs scenarios"),
+    ],
+)
+def test_bad_study_names_file_key_and_value(tmp_path, sections, needle):
+    with pytest.raises(ScenarioError) as err:
+        _parse(tmp_path, **sections)
+    assert str(err.value).startswith("s.toml: ")
+    assert needle in str(err.value)

@@ -1,0 +1,56 @@
+"""Named planners and the global route of one mission."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from jaxnav.maps.formats import rows_to_grid
+from jaxnav.planning import route
+from jaxnav.planning.astar import AStarOptions, HeuristicWeight
+from tests.helpers import ROOM_ROWS
+
+
+def test_planner_kinds_are_the_two_a_star_variants_and_none():
+    assert route.PLANNER_KINDS == ("traditional", "improved", "none")
+    assert route.A_STAR_KINDS == ("traditional", "improved")
+
+
+def test_planner_options_by_name():
+    assert route.planner_options("traditional") == AStarOptions.traditional()
+    imp = route.planner_options("improved")
+    assert imp.prune and imp.key_nodes and imp.weight == HeuristicWeight("exp", 1.0)
+    with pytest.raises(ValueError, match="unknown planner 'fast'"):
+        route.planner_options("fast")
+
+
+def test_global_plan_targets_end_at_the_exact_goal():
+    grid = rows_to_grid(ROOM_ROWS)
+    start, goal = (2.5, 6.0), (15.3, 6.2)
+    targets, plan = route.global_plan(grid, start, goal, "improved", margin=0.2)
+    assert plan.success and len(targets) == len(plan.key_xy) - 1
+    np.testing.assert_array_equal(targets[-1], goal)
+    np.testing.assert_array_equal(targets[:-1], plan.key_xy[1:-1])
+    # "none": straight to the goal, no plan
+    targets, plan = route.global_plan(grid, start, goal, "none")
+    assert plan is None and targets.tolist() == [list(goal)]
+
+
+def test_global_plan_applies_the_margin_to_key_node_options_only():
+    grid = rows_to_grid(ROOM_ROWS)
+    start, goal = (2.5, 6.0), (15.5, 6.0)
+    options = AStarOptions.improved()
+    _, wide = route.global_plan(grid, start, goal, options, margin=0.9)
+    _, narrow = route.global_plan(grid, start, goal, options, margin=0.0)
+    assert wide.length >= narrow.length
+    trad = AStarOptions.traditional()
+    _, a = route.global_plan(grid, start, goal, trad, margin=0.9)
+    _, b = route.global_plan(grid, start, goal, "traditional")
+    np.testing.assert_array_equal(a.key_xy, b.key_xy)
+
+
+def test_a_failed_plan_heads_straight_for_the_goal():
+    grid = rows_to_grid(["..@..", "..@..", "..@.."])
+    targets, plan = route.global_plan(grid, (0.5, 0.5), (4.5, 0.5), "traditional")
+    assert not plan.success and plan.reason == "unreachable"
+    assert targets.tolist() == [[4.5, 0.5]]
