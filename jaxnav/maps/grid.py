@@ -170,20 +170,44 @@ def is_free(grid: GridMap, cells) -> np.ndarray:
     return ok & ~grid.occupied[r, c]
 
 
+def _square_nodes(cells: np.ndarray) -> np.ndarray:
+    """Bool ``[2 rows + 1, 2 cols + 1]``: the nodes of the half-cell lattice (corners,
+    edge midpoints and centres) that lie on a closed unit square of a ``True`` cell."""
+    rows, cols = cells.shape
+    nodes = np.zeros((2 * rows + 1, 2 * cols + 1), dtype=bool)
+    for a in range(3):
+        for b in range(3):
+            nodes[a : a + 2 * rows : 2, b : b + 2 * cols : 2] |= cells
+    return nodes
+
+
 def _distance_to_squares(cells: np.ndarray) -> np.ndarray:
     """Exact Euclidean distance [cells] from every cell centre to the union of the
-    closed unit squares of the ``True`` cells (0 at their own centres).
+    closed unit squares of the ``True`` cells (0 at their own centres), float64.
 
     The nearest point of a union of grid squares to a cell centre is a square corner
     or, for a square in the same row or column, the midpoint of its near edge. Both
-    are nodes of the half-cell lattice, so one ``distance_transform_edt`` on that
-    lattice (``[2 rows + 1, 2 cols + 1]``, the squares' nodes as zeros) is exact.
+    are nodes of the half-cell lattice, so the feature transform of
+    ``distance_transform_edt`` on that lattice (``[2 rows + 1, 2 cols + 1]``, the
+    squares' nodes as zeros) is exact. Only the nearest node of each centre is
+    kept (the distances are formed at the centres, a quarter of the lattice): the
+    peak is about 40 bytes per cell (scipy's int64 copy of the lattice, then its
+    int32 feature transform), not the 160 of its float64 distances on the lattice.
     """
     rows, cols = cells.shape
-    nodes = np.zeros((2 * rows + 1, 2 * cols + 1), dtype=bool)
-    nodes[1::2, 1::2] = cells
-    nodes = ndimage.binary_dilation(nodes, structure=np.ones((3, 3), dtype=bool))
-    return ndimage.distance_transform_edt(~nodes)[1::2, 1::2] / 2.0
+    free_nodes = _square_nodes(cells)
+    np.logical_not(free_nodes, out=free_nodes)
+    ft = ndimage.distance_transform_edt(
+        free_nodes, return_distances=False, return_indices=True
+    )
+    del free_nodes
+    d_row = ft[0, 1::2, 1::2] - (2 * np.arange(rows, dtype=np.int32) + 1)[:, None]
+    d_col = ft[1, 1::2, 1::2] - (2 * np.arange(cols, dtype=np.int32) + 1)[None, :]
+    del ft
+    squared = np.square(d_row, dtype=np.float64)
+    squared += np.square(d_col, dtype=np.float64)
+    del d_row, d_col
+    return np.sqrt(squared, out=squared) / 2.0
 
 
 def inflate(grid: GridMap, radius: float) -> GridMap:
@@ -214,10 +238,11 @@ def clearance_field(grid: GridMap) -> np.ndarray:
     res = grid.resolution
     occ = grid.occupied
     padded = np.pad(occ, 1, constant_values=True)  # outside is blocked
-    d_free = _distance_to_squares(padded)[1:-1, 1:-1]
+    out = (_distance_to_squares(padded)[1:-1, 1:-1] * res).astype(np.float32)
+    del padded
     if occ.all():  # no free square to measure to
-        d_blocked = np.full(grid.shape, float(grid.rows + grid.cols))
+        out[:] = -float(grid.rows + grid.cols) * res
     else:
-        d_blocked = _distance_to_squares(~occ)
-    out = np.where(occ, -d_blocked, d_free) * res
-    return out.astype(np.float32)
+        d_blocked = _distance_to_squares(~occ)[occ] * res
+        out[occ] = -d_blocked.astype(np.float32)
+    return out
