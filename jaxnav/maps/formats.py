@@ -13,10 +13,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from PIL import Image, UnidentifiedImageError
 
-from jaxnav.maps.grid import GridMap, MapFormatError
-from jaxnav.maps.ros import gray_and_opaque, read_ros_map
+from jaxnav.maps.grid import GridMap, MapFormatError, check_cells
+from jaxnav.maps.ros import gray_levels, open_image, read_ros_map
 
 __all__ = [
     "MAP_SUFFIXES",
@@ -117,6 +116,7 @@ def read_movingai_map(path, resolution: float = 1.0) -> GridMap:
     if n < 4 or lines[3].strip() != "map":
         raise MapFormatError(header(3, "map"))
     height, width = dims["height"], dims["width"]
+    check_cells(height, width, f"{path.name} lines 2-3")
     rows = lines[4 : 4 + height]
     trailing = [s for s in lines[4 + height :] if s.strip()]
     if len(rows) < height or any(not r.strip() for r in rows):
@@ -197,26 +197,47 @@ def read_text_grid(path, resolution: float = 1.0) -> GridMap:
         line_nos.append(i + 1)
     if not rows:
         raise MapFormatError(f"{path.name}: no grid rows found")
+    check_cells(len(rows), len(rows[0]), path.name)
     occupied = np.array(rows) == "1"
     return GridMap(occupied, resolution, (0.0, 0.0), True, str(path))
 
 
 def read_npy(path, resolution: float = 1.0) -> GridMap:
-    """Read a 2-D ``.npy`` array: bool, or numbers that are all 0 or 1 (1 = blocked)."""
+    """Read a 2-D ``.npy`` array: bool, or numbers that are all 0 or 1 (1 = blocked).
+
+    The header is read first: anything but a plain 2-D bool or number array of at
+    most :data:`~jaxnav.maps.grid.MAX_CELLS` cells (an empty file, an ``.npz``
+    archive, pickled objects) is refused before the data is loaded.
+    """
     path = Path(path)
+    fmt = np.lib.format
     try:
-        arr = np.load(path, allow_pickle=False)
+        with path.open("rb") as f:
+            major, _ = fmt.read_magic(f)
+            read_header = fmt.read_array_header_1_0 if major == 1 else (
+                fmt.read_array_header_2_0
+            )
+            shape, _, dtype = read_header(f)
+            if len(shape) != 2 or 0 in shape:
+                raise MapFormatError(
+                    f"{path.name}: expected a 2-D array, got shape {shape}"
+                )
+            if dtype.kind not in "biuf":
+                raise MapFormatError(
+                    f"{path.name}: expected bool or 0/1, got {dtype}"
+                )
+            check_cells(shape[0], shape[1], path.name)
+            f.seek(0)
+            arr = np.load(f, allow_pickle=False)
+    except FileNotFoundError as err:
+        raise MapFormatError(f"{path}: no such file") from err
     except OSError as err:
-        raise MapFormatError(f"{path}: cannot read file ({err})") from err
-    except ValueError as err:
+        raise MapFormatError(f"{path}: cannot read file ({err.strerror})") from err
+    except (ValueError, EOFError) as err:
+        if isinstance(err, MapFormatError):
+            raise
         raise MapFormatError(f"{path.name}: not a plain .npy array ({err})") from err
-    if arr.ndim != 2 or arr.size == 0:
-        raise MapFormatError(
-            f"{path.name}: expected a 2-D array, got shape {arr.shape}"
-        )
     if arr.dtype != bool:
-        if arr.dtype.kind not in "iuf":
-            raise MapFormatError(f"{path.name}: expected bool or 0/1, got {arr.dtype}")
         bad = np.argwhere((arr != 0) & (arr != 1))
         if len(bad):
             r, c = bad[0]
@@ -234,18 +255,17 @@ def write_npy(grid: GridMap, path) -> None:
 def read_image(path, threshold: float = 0.5, resolution: float = 1.0) -> GridMap:
     """Read a plain image as a map: a pixel whose grey level (mean of R, G, B, in
     [0, 1]; alpha ignored) is below ``threshold`` is blocked. The first image row is
-    row 0 (``y_down = True``, no flip; use :func:`read_ros_map` for ROS maps)."""
+    row 0 (``y_down = True``, no flip; use :func:`read_ros_map` for ROS maps).
+    Images above :data:`~jaxnav.maps.grid.MAX_CELLS` pixels are refused before they
+    are decoded."""
     path = Path(path)
     if not 0.0 <= threshold <= 1.0:
         raise ValueError(f"{path.name}: threshold must be in [0, 1], got {threshold!r}")
-    try:
-        with Image.open(path) as img:
-            gray, _ = gray_and_opaque(img, trinary=False)
-    except FileNotFoundError as err:
-        raise MapFormatError(f"{path}: no such file") from err
-    except (OSError, ValueError, UnidentifiedImageError) as err:
-        raise MapFormatError(f"{path.name}: cannot read image ({err})") from err
-    return GridMap(gray < threshold, resolution, (0.0, 0.0), True, str(path))
+    with open_image(path, path.name) as img:
+        codes, levels, _ = gray_levels(img, trinary=False, where=path.name)
+    return GridMap(
+        (levels < threshold)[codes], resolution, (0.0, 0.0), True, str(path)
+    )
 
 
 def read_map(path, **kw) -> GridMap:

@@ -28,8 +28,12 @@ import numpy as np
 from scipy import ndimage
 
 __all__ = [
+    "MAX_CELLS",
+    "RESOLUTION_RANGE",
     "GridMap",
     "MapFormatError",
+    "check_cells",
+    "check_resolution",
     "make_grid",
     "world_to_cell",
     "cell_to_world",
@@ -40,11 +44,43 @@ __all__ = [
 ]
 
 
+# the largest map a loader reads (8192 x 8192 cells, checked before decoding) and
+# the resolutions map files may give [m/cell]
+MAX_CELLS = 8192 * 8192
+RESOLUTION_RANGE = (1e-3, 100.0)
+
+
 class MapFormatError(ValueError):
     """A map or scenario file (or inline map) that cannot be read.
 
     The message names the file, the line number or YAML key, and the offending value.
     """
+
+
+def check_cells(rows: int, cols: int, where: str) -> None:
+    """Refuse a map of ``rows x cols`` cells above :data:`MAX_CELLS` before it is
+    decoded; ``where`` names the file (and key) in the message.
+
+    Raises:
+        MapFormatError: the map is too large.
+    """
+    if rows * cols > MAX_CELLS:
+        raise MapFormatError(
+            f"{where}: {cols} x {rows} = {rows * cols:,} cells, more than the "
+            f"{MAX_CELLS:,} a map may have"
+        )
+
+
+def check_resolution(value: float, where: str) -> float:
+    """``value`` [m/cell] if it lies in :data:`RESOLUTION_RANGE`.
+
+    Raises:
+        MapFormatError: naming ``where`` and the value.
+    """
+    lo, hi = RESOLUTION_RANGE
+    if not lo <= value <= hi:  # False for NaN
+        raise MapFormatError(f"{where} = {value!r}: must be in [{lo:g}, {hi:g}] m/cell")
+    return value
 
 
 @dataclass(frozen=True, eq=False)

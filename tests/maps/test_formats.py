@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import io
+
 import numpy as np
 import pytest
 from PIL import Image
 
+from jaxnav.maps import grid as grid_module
 from jaxnav.maps.builtin import load_map
 from jaxnav.maps.formats import (
     read_image,
@@ -17,7 +20,7 @@ from jaxnav.maps.formats import (
     write_npy,
 )
 from jaxnav.maps.random import random_map
-from jaxnav.maps.ros import read_ros_map
+from jaxnav.maps.ros import gray_levels, read_ros_map
 from jaxnav.planning.scen import read_scen
 from tests.helpers import DATA, TINY, TINY_TXT, raises_naming, write_latin1
 
@@ -190,3 +193,71 @@ def test_readers_name_a_missing_file(tmp_path):
         read_image,
     ):
         raises_naming(lambda r=reader: r(tmp_path / "absent.xyz"), "absent.xyz")
+
+
+def _npz_bytes() -> bytes:
+    buf = io.BytesIO()
+    np.savez(buf, a=np.zeros((2, 2)))
+    return buf.getvalue()
+
+
+@pytest.mark.parametrize(
+    ("make", "parts"),
+    [
+        (lambda p: p.write_bytes(b""), ["not a plain .npy array"]),
+        (lambda p: p.write_bytes(_npz_bytes()), ["not a plain .npy array"]),
+        (lambda p: np.save(p, np.array([[None]], dtype=object)), ["object"]),
+        (lambda p: np.save(p, np.zeros((0, 3))), ["2-D", "(0, 3)"]),
+    ],
+)
+def test_npy_refuses_empty_archives_and_objects_before_loading(tmp_path, make, parts):
+    make(tmp_path / "bad.npy")
+    raises_naming(lambda: read_npy(tmp_path / "bad.npy"), "bad.npy", *parts)
+
+
+def test_npy_too_many_cells_is_refused_from_its_header_alone(tmp_path):
+    path = tmp_path / "huge.npy"
+    header = {"descr": "|b1", "fortran_order": False, "shape": (100_000, 100_000)}
+    with open(path, "wb") as f:
+        np.lib.format.write_array_header_1_0(f, header)  # and no data at all
+    raises_naming(lambda: read_npy(path), "huge.npy", "100000 x 100000", "cells")
+
+
+def test_images_above_the_cell_limit_are_refused_before_decoding(
+    tmp_path, monkeypatch
+):
+    Image.new("L", (40, 30), 255).save(tmp_path / "big.png")
+    monkeypatch.setattr(grid_module, "MAX_CELLS", 40 * 30 - 1)
+    raises_naming(lambda: read_image(tmp_path / "big.png"), "big.png", "40 x 30")
+    monkeypatch.setattr(grid_module, "MAX_CELLS", 40 * 30)
+    assert read_image(tmp_path / "big.png").shape == (30, 40)
+    monkeypatch.setattr(Image, "MAX_IMAGE_PIXELS", 100)  # Pillow's own bomb check
+    raises_naming(lambda: read_image(tmp_path / "big.png"), "big.png", "too large")
+
+
+def test_movingai_header_beyond_the_cell_limit_is_refused(tmp_path):
+    text = "type octile\nheight 99999\nwidth 99999\nmap\n"
+    path = write_latin1(tmp_path, "w.map", text)
+    raises_naming(lambda: read_movingai_map(path), "w.map", "99999 x 99999")
+
+
+@pytest.mark.parametrize("mode", ["1", "L", "LA", "RGB", "RGBA", "P", "I;16", "I"])
+@pytest.mark.parametrize("trinary", [True, False])
+def test_gray_levels_equal_the_float_mean_of_the_channels(mode, trinary):
+    pixels = np.random.default_rng(0).integers(0, 256, (7, 9, 4), dtype=np.uint8)
+    if mode == "I;16":
+        img = Image.fromarray(pixels[..., 0].astype(np.uint16) * 257)
+    else:
+        img = Image.fromarray(pixels).convert(mode)
+    if mode == "P":
+        img.info["transparency"] = 3
+    codes, levels, opaque = gray_levels(img, trinary)
+    if mode in ("I;16", "I"):
+        want, want_opaque = np.asarray(img, np.float64) / 65535.0, True
+    else:
+        alpha = mode in ("LA", "RGBA", "P")
+        arr = np.asarray(img.convert("RGBA" if alpha else "RGB"), np.float64)
+        want = (arr if trinary or not alpha else arr[..., :3]).mean(-1) / 255.0
+        want_opaque = arr[..., 3] == 255 if alpha else True
+    np.testing.assert_array_equal(levels[codes], want)
+    np.testing.assert_array_equal(opaque, np.broadcast_to(want_opaque, want.shape))

@@ -170,3 +170,43 @@ def test_ros_map_names_an_unreadable_image(tmp_path):
     text = TINY_YAML.replace("tiny_ros.pgm", "junk.pgm")
     path = write_latin1(tmp_path, "j.yaml", text)
     raises_naming(lambda: read_ros_map(path), "j.yaml", "'image'", "junk.pgm")
+
+
+@pytest.mark.parametrize(
+    ("text", "value"),
+    [("5e-2", 0.05), ("2.5E-1", 0.25), ("1e-1", 0.1), (".5e0", 0.5), ("0.05", 0.05)],
+)
+def test_ros_map_reads_yaml_12_floats(tmp_path, text, value):
+    (tmp_path / "tiny_ros.pgm").write_bytes((DATA / "tiny_ros.pgm").read_bytes())
+    path = write_latin1(
+        tmp_path, "f.yaml", TINY_YAML.replace("resolution: 0.5", f"resolution: {text}")
+    )
+    assert read_ros_map(path).resolution == value
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "parts"),
+    [
+        ("resolution: 0.5", "resolution: 1e300", ["'resolution'", "1e+300", "[0.001"]),
+        ("resolution: 0.5", "resolution: 1e-9", ["'resolution'", "1e-09"]),
+        ("resolution: 0.5", "resolution: .inf", ["'resolution'", "inf"]),
+        ("resolution: 0.5", "resolution: " + "9" * 400, ["'resolution'", "finite"]),
+        ("origin: [-1.0, 2.0, 0.3]", "origin: [.nan, 2, 0]", ["'origin'", "nan"]),
+        ("origin: [-1.0, 2.0, 0.3]", "origin: [1" + "0" * 400 + ", 2, 0]", ["origin"]),
+        ("negate: 0", "negate: 0\nwhen: 2001-13-99", ["not valid YAML"]),
+    ],
+)
+def test_ros_map_refuses_extreme_values_in_one_line(tmp_path, old, new, parts):
+    (tmp_path / "tiny_ros.pgm").write_bytes((DATA / "tiny_ros.pgm").read_bytes())
+    path = write_latin1(tmp_path, "x.yaml", TINY_YAML.replace(old, new))
+    err = raises_naming(lambda: read_ros_map(path), "x.yaml", *parts)
+    assert "\n" not in str(err)
+
+
+def test_ros_map_names_a_yaml_that_is_not_text(tmp_path):
+    (tmp_path / "g.yaml").write_bytes(b"\x89PNG\r\n\x1a\n\xff\xfe garbage")
+    err = raises_naming(lambda: read_ros_map(tmp_path / "g.yaml"), "g.yaml", "UTF-8")
+    assert "\n" not in str(err)
+    write_latin1(tmp_path, "h.yaml", "image: [unclosed\n  resolution: {\n")
+    err = raises_naming(lambda: read_ros_map(tmp_path / "h.yaml"), "h.yaml", "YAML")
+    assert "\n" not in str(err)
