@@ -56,7 +56,15 @@ from pathlib import Path
 import numpy as np
 
 from jaxnav import presets
-from jaxnav.experiments.config import ScenarioError, Validator, read_toml
+from jaxnav.experiments.config import (
+    FINITE,
+    MAX_OBSTACLES,
+    MAX_STEPS,
+    Range,
+    ScenarioError,
+    Validator,
+    read_toml,
+)
 from jaxnav.maps import grid as gridmod
 from jaxnav.maps.builtin import load_map
 from jaxnav.maps.formats import rows_to_grid
@@ -89,6 +97,38 @@ _PLANNER_DEFAULTS = {
     "stuck_progress": 0.1,
 }
 _OBSTACLE_KEYS = ("x", "y", "radius", "vx", "vy", "appear_at", "trigger")
+# the range each number must lie in (table-driven: a new key is one row; a robot
+# field without a row must be finite; planner.max_time: _time_range)
+_POSITIVE = Range(0.0, 1e6, lo_open=True)
+_ROBOT_RANGES = {
+    "v_min": Range(-100.0, 100.0),
+    "v_max": Range(0.0, 100.0, lo_open=True),
+    "w_max": Range(0.0, 100.0, lo_open=True),
+    "acc_v": Range(0.0, 1e3, lo_open=True),
+    "acc_w": Range(0.0, 1e3, lo_open=True),
+    "brake_v": Range(0.0, 1e3, lo_open=True),
+    "brake_w": Range(0.0, 1e3, lo_open=True),
+    "radius": Range(0.0, 100.0, lo_open=True),
+    "safety": Range(0.0, 100.0),
+    "clearance_cap": Range(0.0, 1e3, lo_open=True),
+}
+_WEIGHT_RANGE = Range(0.0, math.inf, hi_open=True)  # finite and >= 0
+_PLANNER_RANGES = {
+    "switch_radius": _POSITIVE,
+    "goal_tolerance": _POSITIVE,
+    "sensor_range": Range(0.0, math.inf, lo_open=True),  # inf: sees every disc
+    "stuck_time": Range(0.0, math.inf, lo_open=True),  # inf: never stuck
+    "stuck_progress": _POSITIVE,
+}
+_OBSTACLE_RANGES = {
+    "x": FINITE,
+    "y": FINITE,
+    "radius": Range(0.0, 1e4, lo_open=True),
+    "vx": Range(-1e3, 1e3),
+    "vy": Range(-1e3, 1e3),
+    "appear_at": Range(0.0, math.inf),  # inf: only by trigger
+    "trigger": Range(0.0, math.inf, lo_open=True),  # inf: never by distance
+}
 
 
 @dataclass(frozen=True)
@@ -191,13 +231,13 @@ def parse_scenario(data: dict, source: str = "<dict>", base_dir=None) -> Scenari
     start_t = ctx.section(data, "start", required=True)
     ctx.table(start_t, "start", ("x", "y", "theta"))
     start = (
-        ctx.number(start_t, "start", "x"),
-        ctx.number(start_t, "start", "y"),
-        ctx.number(start_t, "start", "theta", 0.0),
+        ctx.number(start_t, "start", "x", within=FINITE),
+        ctx.number(start_t, "start", "y", within=FINITE),
+        ctx.number(start_t, "start", "theta", 0.0, FINITE),
     )
     goal_t = ctx.section(data, "goal", required=True)
     ctx.table(goal_t, "goal", ("x", "y"))
-    goal = (ctx.number(goal_t, "goal", "x"), ctx.number(goal_t, "goal", "y"))
+    goal = tuple(ctx.number(goal_t, "goal", k, within=FINITE) for k in ("x", "y"))
 
     robot_t = ctx.section(data, "robot")
     ctx.table(robot_t, "robot", ("preset", *ROBOT_FIELDS))
@@ -207,13 +247,12 @@ def parse_scenario(data: dict, source: str = "<dict>", base_dir=None) -> Scenari
     base = presets.paper_robot()
     robot = RobotParams(
         *(
-            ctx.number(robot_t, "robot", f, float(getattr(base, f)))
+            ctx.number(
+                robot_t, "robot", f, getattr(base, f), _ROBOT_RANGES.get(f, FINITE)
+            )
             for f in ROBOT_FIELDS
         )
     )
-    for f in ("v_max", "w_max", "acc_v", "acc_w", "brake_v", "brake_w", "radius"):
-        if not getattr(robot, f) > 0:
-            ctx.fail(f"robot.{f}", getattr(robot, f), "must be > 0")
     if robot.v_min > robot.v_max:
         ctx.fail("robot.v_min", robot.v_min, f"must be <= v_max = {robot.v_max}")
 
@@ -222,29 +261,22 @@ def parse_scenario(data: dict, source: str = "<dict>", base_dir=None) -> Scenari
     base_w = presets.paper_weights()
     weights = Weights(
         *(
-            ctx.number(weights_t, "weights", f, float(getattr(base_w, f)))
+            ctx.number(weights_t, "weights", f, getattr(base_w, f), _WEIGHT_RANGE)
             for f in WEIGHT_FIELDS
         )
     )
-    for f in WEIGHT_FIELDS:
-        if getattr(weights, f) < 0:
-            ctx.fail(f"weights.{f}", getattr(weights, f), "must be >= 0")
 
     planner_t = ctx.section(data, "planner")
     ctx.table(planner_t, "planner", tuple(_PLANNER_DEFAULTS))
     planner = planner_t.get("global", _PLANNER_DEFAULTS["global"])
     if planner not in PLANNER_KINDS:
         ctx.fail("planner.global", planner, f"must be one of {PLANNER_KINDS}")
+    ranges = {**_PLANNER_RANGES, "max_time": _time_range(preset)}
     opts = {
-        k: ctx.number(planner_t, "planner", k, d)
+        k: ctx.number(planner_t, "planner", k, d, ranges.get(k, _POSITIVE))
         for k, d in _PLANNER_DEFAULTS.items()
         if k != "global"
     }
-    for k, v in opts.items():
-        if not v > 0:
-            ctx.fail(f"planner.{k}", v, "must be > 0")
-    if not math.isfinite(opts["max_time"]):
-        ctx.fail("planner.max_time", opts["max_time"], "must be finite")
 
     obstacles = _parse_obstacles(ctx, data.get("obstacles", []))
     _check_point(ctx, grid, "start", start[:2], robot.radius, obstacles, True)
@@ -264,15 +296,19 @@ def parse_scenario(data: dict, source: str = "<dict>", base_dir=None) -> Scenari
     )
 
 
+def _time_range(robot_preset: str) -> Range:
+    """``planner.max_time`` [s]: at least one step, at most :data:`MAX_STEPS`."""
+    dt = presets.preset(robot_preset)[2].dt
+    return Range(dt, MAX_STEPS * dt)
+
+
 def _parse_map(ctx: Validator, t, base_dir):
     if t is None:
         raise ScenarioError(f"{ctx.source}: [map] section is missing")
     ctx.table(t, "map", ("file", "rows", "resolution"))
     if ("file" in t) == ("rows" in t):
         ctx.fail("map", sorted(t), "give exactly one of 'file' or 'rows'")
-    res = ctx.number(t, "map", "resolution", 1.0)
-    if not (res > 0 and math.isfinite(res)):
-        ctx.fail("map.resolution", res, "must be a finite number > 0")
+    res = ctx.number(t, "map", "resolution", 1.0, Range(*gridmod.RESOLUTION_RANGE))
     if "rows" in t:
         rows = t["rows"]
         if not (isinstance(rows, list) and rows and _all_str(rows)):
@@ -303,32 +339,28 @@ def _all_str(items) -> bool:
 def _parse_obstacles(ctx: Validator, items) -> tuple[ObstacleSpec, ...]:
     if not isinstance(items, list):
         ctx.fail("obstacles", items, "must be an array of tables [[obstacles]]")
+    if len(items) > MAX_OBSTACLES:
+        raise ScenarioError(
+            f"{ctx.source}: obstacles: {len(items):,} [[obstacles]] tables, more "
+            f"than the {MAX_OBSTACLES:,} a scenario may have"
+        )
+    defaults = {"radius": presets.PAPER_OBSTACLE_RADIUS, "vx": 0.0, "vy": 0.0}
     out = []
     for i, t in enumerate(items):
         name = f"obstacles[{i}]"
         ctx.table(t, name, _OBSTACLE_KEYS)
-        trigger = ctx.number(t, name, "trigger", math.inf)
-        spec = ObstacleSpec(
-            x=ctx.number(t, name, "x"),
-            y=ctx.number(t, name, "y"),
-            radius=ctx.number(t, name, "radius", presets.PAPER_OBSTACLE_RADIUS),
-            vx=ctx.number(t, name, "vx", 0.0),
-            vy=ctx.number(t, name, "vy", 0.0),
-            appear_at=ctx.number(
-                t, name, "appear_at", 0.0 if math.isinf(trigger) else math.inf
-            ),
-            trigger=trigger,
-        )
-        for k in ("x", "y", "vx", "vy"):
-            if not math.isfinite(getattr(spec, k)):
-                ctx.fail(f"{name}.{k}", getattr(spec, k), "must be finite")
-        if not (spec.radius > 0 and math.isfinite(spec.radius)):
-            ctx.fail(f"{name}.radius", spec.radius, "must be a finite number > 0")
-        if math.isnan(spec.appear_at) or spec.appear_at < 0:
-            ctx.fail(f"{name}.appear_at", spec.appear_at, "must be >= 0")
-        if not spec.trigger > 0:
-            ctx.fail(f"{name}.trigger", spec.trigger, "must be > 0")
-        out.append(spec)
+        values = {
+            k: ctx.number(t, name, k, defaults.get(k, math.inf), _OBSTACLE_RANGES[k])
+            for k in _OBSTACLE_KEYS
+            if k in t or k in defaults
+        }
+        for k in ("x", "y"):
+            if k not in values:
+                raise ScenarioError(f"{ctx.source}: {name}.{k} is required")
+        if "appear_at" not in values:  # at t = 0, or only by its trigger if any
+            trigger = values.get("trigger", math.inf)
+            values["appear_at"] = math.inf if math.isfinite(trigger) else 0.0
+        out.append(ObstacleSpec(**values))
     return tuple(out)
 
 
@@ -339,6 +371,13 @@ def _check_point(ctx, grid, name, xy, radius, obstacles, is_start):
         ctx.fail(name, list(xy), f"outside the map [{x0}, {x1}) x [{y0}, {y1})")
     if not gridmod.is_free(grid, cell):
         ctx.fail(name, list(xy), f"inside a blocked cell (row, col) = {tuple(cell)}")
+    if is_start and gridmod.clearance_at(grid, xy, radius) < radius:
+        ctx.fail(
+            name,
+            list(xy),
+            f"the robot disc (radius {radius:g} m) overlaps a blocked cell or the "
+            "map border",
+        )
     for i, o in enumerate(obstacles):
         # the robot's start disc may not overlap an obstacle active at t = 0; the
         # goal may not lie inside a disc that never moves (it could never be reached)

@@ -49,12 +49,24 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from jaxnav import presets
-from jaxnav.experiments.config import ScenarioError, Validator, read_toml
+from jaxnav.experiments.config import (
+    MAX_RANDOM,
+    MAX_STEPS,
+    Range,
+    ScenarioError,
+    Validator,
+    read_toml,
+)
 from jaxnav.experiments.scenario import WEIGHT_FIELDS, Scenario, load_scenario
 from jaxnav.planning.astar import WEIGHT_KINDS, AStarOptions, HeuristicWeight
 from jaxnav.planning.route import PLANNER_KINDS
 
 __all__ = ["PlannerVariant", "RandomSuite", "Study", "load_study", "parse_study"]
+
+MAX_CHUNK = 2**20  # missions per compiled call (a sweep runs min(chunk, missions))
+MAX_SETTINGS = 100_000  # crossed weight settings
+_LAM = Range(-100.0, 100.0)  # the heuristic weight's parameter: exp(lam K) finite
+_DT = presets.paper_config().dt  # [s] the random suite's step
 
 
 @dataclass(frozen=True)
@@ -142,8 +154,8 @@ def parse_study(data: dict, source: str = "<dict>", base_dir=None, text="") -> S
     ctx.table(data, "", ("study", "suite", "planners", "weights"))
     study_t = ctx.section(data, "study")
     ctx.table(study_t, "study", ("chunk", "max_steps"))
-    chunk = ctx.integer(study_t, "study.chunk", 64, lo=1)
-    max_steps = ctx.integer(study_t, "study.max_steps", None, lo=1)
+    chunk = ctx.integer(study_t, "study.chunk", 64, lo=1, hi=MAX_CHUNK)
+    max_steps = ctx.integer(study_t, "study.max_steps", None, lo=1, hi=MAX_STEPS)
 
     suite_t = ctx.section(data, "suite", required=True)
     ctx.table(suite_t, "suite", ("scenarios", "random"))
@@ -165,15 +177,15 @@ def parse_study(data: dict, source: str = "<dict>", base_dir=None, text="") -> S
         rt = suite_t["random"]
         ctx.table(rt, "suite.random", ("n", "seed", "density", "max_time"))
         random = RandomSuite(
-            n=ctx.integer(rt, "suite.random.n", None, lo=1, required=True),
-            seed=ctx.integer(rt, "suite.random.seed", 0, lo=0),
-            density=ctx.number(rt, "suite.random", "density", 0.1),
-            max_time=ctx.number(rt, "suite.random", "max_time", 120.0),
+            n=ctx.integer(rt, "suite.random.n", None, 1, True, hi=MAX_RANDOM),
+            seed=ctx.integer(rt, "suite.random.seed", 0, lo=0, hi=2**63 - 1),
+            density=ctx.number(
+                rt, "suite.random", "density", 0.1, Range(0.0, 0.5, hi_open=True)
+            ),
+            max_time=ctx.number(
+                rt, "suite.random", "max_time", 120.0, Range(_DT, MAX_STEPS * _DT)
+            ),
         )
-        if not 0.0 <= random.density < 0.5:
-            ctx.fail("suite.random.density", random.density, "must be in [0, 0.5)")
-        if not (random.max_time > 0 and math.isfinite(random.max_time)):
-            ctx.fail("suite.random.max_time", random.max_time, "must be > 0, finite")
     if not scenarios and random is None:
         raise ScenarioError(
             f"{source}: [suite] needs scenarios = [...] or a [suite.random] table"
@@ -213,9 +225,7 @@ def _planners(ctx: Validator, items):
         weight = t.get("weight", "exp")
         if weight not in WEIGHT_KINDS:
             ctx.fail(f"{where}.weight", weight, f"must be one of {WEIGHT_KINDS}")
-        lam = ctx.number(t, where, "lam", 1.0)
-        if not math.isfinite(lam):
-            ctx.fail(f"{where}.lam", lam, "must be finite")
+        lam = ctx.number(t, where, "lam", 1.0, _LAM)
         flags = {}
         for k in ("prune", "key_nodes"):
             flags[k] = t.get(k, True)
@@ -241,4 +251,11 @@ def _weights(ctx: Validator, t: dict):
             if not (x >= 0 and math.isfinite(x)):
                 ctx.fail(key, x, "must be finite and >= 0")
         axes.append([float(x) for x in values])
+    n = math.prod(len(a) for a in axes)
+    if n > MAX_SETTINGS:
+        sizes = " x ".join(str(len(a)) for a in axes)
+        raise ScenarioError(
+            f"{ctx.source}: [weights]: {sizes} = {n:,} crossed settings, more than "
+            f"the {MAX_SETTINGS:,} a study may have"
+        )
     return tuple(itertools.product(*axes))

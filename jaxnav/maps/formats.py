@@ -214,8 +214,8 @@ def read_npy(path, resolution: float = 1.0) -> GridMap:
     try:
         with path.open("rb") as f:
             major, _ = fmt.read_magic(f)
-            read_header = fmt.read_array_header_1_0 if major == 1 else (
-                fmt.read_array_header_2_0
+            read_header = (
+                fmt.read_array_header_1_0 if major == 1 else fmt.read_array_header_2_0
             )
             shape, _, dtype = read_header(f)
             if len(shape) != 2 or 0 in shape:
@@ -223,9 +223,7 @@ def read_npy(path, resolution: float = 1.0) -> GridMap:
                     f"{path.name}: expected a 2-D array, got shape {shape}"
                 )
             if dtype.kind not in "biuf":
-                raise MapFormatError(
-                    f"{path.name}: expected bool or 0/1, got {dtype}"
-                )
+                raise MapFormatError(f"{path.name}: expected bool or 0/1, got {dtype}")
             check_cells(shape[0], shape[1], path.name)
             f.seek(0)
             arr = np.load(f, allow_pickle=False)
@@ -263,9 +261,7 @@ def read_image(path, threshold: float = 0.5, resolution: float = 1.0) -> GridMap
         raise ValueError(f"{path.name}: threshold must be in [0, 1], got {threshold!r}")
     with open_image(path, path.name) as img:
         codes, levels, _ = gray_levels(img, trinary=False, where=path.name)
-    return GridMap(
-        (levels < threshold)[codes], resolution, (0.0, 0.0), True, str(path)
-    )
+    return GridMap((levels < threshold)[codes], resolution, (0.0, 0.0), True, str(path))
 
 
 def read_map(path, **kw) -> GridMap:

@@ -39,6 +39,7 @@ __all__ = [
     "cell_to_world",
     "in_bounds",
     "is_free",
+    "clearance_at",
     "inflate",
     "clearance_field",
 ]
@@ -204,6 +205,30 @@ def is_free(grid: GridMap, cells) -> np.ndarray:
     r = np.where(ok, cells[..., 0], 0)
     c = np.where(ok, cells[..., 1], 0)
     return ok & ~grid.occupied[r, c]
+
+
+def clearance_at(grid: GridMap, xy, reach: float) -> float:
+    """Exact distance [m] from the world point ``xy`` to the nearest blocked square
+    or the map border (negative outside the map, 0 inside a blocked cell), looked for
+    within ``reach`` [m]: ``reach`` when nothing is nearer. Reads only the cells
+    within ``reach`` of the point, so it costs nothing on a large map."""
+    x, y = float(xy[0]), float(xy[1])
+    x_min, x_max, y_min, y_max = grid.extent
+    best = min(x - x_min, x_max - x, y - y_min, y_max - y, float(reach))
+    if not best > 0:
+        return best
+    corners = [[x - best, y - best], [x + best, y + best]]
+    (r0, c0), (r1, c1) = world_to_cell(grid, corners)
+    r0, c0 = max(r0, 0), max(c0, 0)
+    r1, c1 = min(r1, grid.rows - 1), min(c1, grid.cols - 1)
+    rows, cols = np.nonzero(grid.occupied[r0 : r1 + 1, c0 : c1 + 1])
+    if len(rows):
+        ox, oy, res = grid.origin[0], grid.origin[1], grid.resolution
+        left, bottom = ox + (cols + c0) * res, oy + (rows + r0) * res
+        dx = np.maximum(np.maximum(left - x, x - left - res), 0.0)
+        dy = np.maximum(np.maximum(bottom - y, y - bottom - res), 0.0)
+        best = min(best, float(np.sqrt(dx * dx + dy * dy).min()))
+    return best
 
 
 def _square_nodes(cells: np.ndarray) -> np.ndarray:

@@ -110,3 +110,84 @@ def test_load_scenario_reports_toml_syntax_and_missing_files(tmp_path: Path):
     p.write_text('[map]\nfile = "missing.map"\n[start]\nx=1\ny=1\n[goal]\nx=1\ny=1\n')
     with pytest.raises(ScenarioError, match=r"map\.file = 'missing\.map'"):
         load_scenario(p)
+
+
+@pytest.mark.parametrize(
+    "key, value",
+    [
+        ("start.theta", math.inf),
+        ("start.x", -math.inf),
+        ("goal.y", math.nan),
+        ("robot.radius", math.inf),
+        ("robot.v_max", math.inf),
+        ("robot.w_max", 1e300),
+        ("robot.safety", -0.1),
+        ("robot.clearance_cap", 0),
+        ("weights.smooth", math.inf),
+        ("planner.max_time", 1e8),
+        ("planner.max_time", 1e-300),
+        ("planner.max_time", 10**400),
+        ("planner.goal_tolerance", math.inf),
+        ("map.resolution", 1e300),
+        ("map.resolution", 1000.0),
+        ("obstacles[0].radius", math.inf),
+        ("obstacles[0].vx", 1e9),
+        ("obstacles[1].trigger", 0),
+    ],
+)
+def test_extreme_values_are_refused_naming_key_and_value(key, value):
+    data = _base()
+    section, field = key.split(".")
+    if section.startswith("obstacles"):
+        data["obstacles"][int(section[-2])][field] = value
+    else:
+        data.setdefault(section, {})[field] = value
+    with pytest.raises(ScenarioError) as err:
+        parse_scenario(data, "bad.toml")
+    msg = str(err.value)
+    assert msg.startswith(f"bad.toml: {key} = {value!r}: ") and "\n" not in msg, msg
+
+
+def test_infinite_sensor_range_stuck_time_and_appear_at_stay_allowed():
+    data = _base()
+    data["planner"].update(sensor_range=math.inf, stuck_time=math.inf)
+    data["obstacles"][0].update(appear_at=math.inf, trigger=3.0)
+    data["obstacles"][1].update(trigger=math.inf)  # never by distance: at t = 0
+    sc = parse_scenario(data, "s.toml")
+    assert sc.sensor_range == math.inf and sc.obstacles[0].appear_at == math.inf
+    assert sc.obstacles[1].appear_at == 0.0
+
+
+def test_the_longest_mission_time_is_a_million_steps():
+    data = _base()
+    data["planner"]["max_time"] = 1e5  # 10^6 steps of 0.1 s
+    assert parse_scenario(data, "s.toml").max_time == 1e5
+    data["planner"]["max_time"] = 1e5 + 1
+    with pytest.raises(ScenarioError, match=r"planner.max_time = 100001.0: must be in"):
+        parse_scenario(data, "s.toml")
+
+
+def test_too_many_obstacles_are_refused_before_they_are_read():
+    data = _base()
+    data["obstacles"] = [{"x": 4.0, "y": 1.5}] * 10_001
+    with pytest.raises(ScenarioError, match="10,001 .* more than the 10,000"):
+        parse_scenario(data, "s.toml")
+
+
+@pytest.mark.parametrize(
+    ("start", "ok"),
+    [
+        ({"x": 1.5, "y": 1.5}, True),  # 0.5 m from the walls: the 0.2 m disc fits
+        ({"x": 1.1, "y": 1.5}, False),  # 0.1 m from the wall at x = 1
+        ({"x": 1.25, "y": 1.5}, True),  # 0.05 m to spare
+        ({"x": 2.9, "y": 1.85}, False),  # next to the block's corner at (3, 2)
+    ],
+)
+def test_a_start_whose_robot_disc_overlaps_a_wall_is_refused(start, ok):
+    data = _base()
+    data["start"] = start
+    if ok:
+        assert parse_scenario(data, "s.toml").start[:2] == (start["x"], start["y"])
+        return
+    with pytest.raises(ScenarioError, match="start = .*robot disc .* overlaps"):
+        parse_scenario(data, "s.toml")

@@ -10,7 +10,10 @@ from hypothesis.extra.numpy import arrays
 
 from jaxnav.maps.grid import (
     GridMap,
+    MapFormatError,
     cell_to_world,
+    check_resolution,
+    clearance_at,
     clearance_field,
     in_bounds,
     inflate,
@@ -185,3 +188,23 @@ def test_clearance_at_a_convex_corner_is_the_distance_to_the_corner():
     # distance minus half a cell would say sqrt(2) - 0.5, 0.207 cells too much
     assert clear[2, 2] == pytest.approx(np.sqrt(0.5) * 0.5, abs=1e-6)
     assert clear[2, 3] == pytest.approx(0.25, abs=1e-6)  # straight above: edge
+
+
+def test_clearance_at_agrees_with_the_field_at_centres_and_stops_at_reach():
+    occ = np.random.default_rng(3).random((9, 11)) < 0.2
+    grid = GridMap(occ, resolution=0.5, origin=(-1.0, 2.0))
+    field = clearance_field(grid)
+    for r, c in np.argwhere(~occ):
+        xy = cell_to_world(grid, (r, c))
+        assert clearance_at(grid, xy, 99.0) == pytest.approx(field[r, c], abs=1e-6)
+        assert clearance_at(grid, xy, 0.1) == pytest.approx(min(0.1, field[r, c]))
+    assert clearance_at(grid, (-5.0, 0.0), 1.0) < 0  # outside the map
+    r, c = np.argwhere(occ)[0]
+    assert clearance_at(grid, cell_to_world(grid, (r, c)), 1.0) == 0.0
+
+
+@pytest.mark.parametrize("value", [0.0, 1e-4, 101.0, float("inf"), float("nan")])
+def test_check_resolution_names_where_and_the_value(value):
+    with pytest.raises(MapFormatError, match=r"^m.yaml: key 'resolution' = "):
+        check_resolution(value, "m.yaml: key 'resolution'")
+    assert check_resolution(0.05, "m") == 0.05
