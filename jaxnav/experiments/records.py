@@ -10,19 +10,26 @@ let a rerun resume: provenance, atomic text/JSON output, stages and manifests.
   reused by a rerun with the same stamp (``jaxnav reproduce``).
 * :func:`claim`: a folder's manifest, written once; a rerun with another stamp is
   refused (``jaxnav sweep``).
+* :func:`folder_lock`: one run at a time in an output folder.
+* :func:`strict` / :func:`dumps`: JSON without NaN or Infinity (non-finite numbers
+  become ``null``), the only JSON jaxnav writes or prints.
+* :func:`file_digest` / :func:`array_digest`: SHA-256 of an input's content.
 
 Writes go through :func:`jaxnav.atomic.atomic_path`: a reader never sees half a file.
+Importing this module does not import jax (only :func:`versions` does).
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
+import math
 import platform
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
-import jax
+import filelock
 import numpy as np
 
 from jaxnav import __version__
@@ -31,20 +38,35 @@ from jaxnav.experiments.config import ScenarioError
 
 __all__ = [
     "RESULT_VERSIONS",
+    "LOCK_NAME",
+    "FolderBusyError",
     "versions",
     "fingerprint",
     "stamp",
+    "strict",
+    "dumps",
+    "file_digest",
+    "array_digest",
     "write_text",
     "saved_fingerprint",
+    "read_record",
     "stage",
     "claim",
+    "folder_lock",
 ]
 
 RESULT_VERSIONS = ("jax", "numpy", "jaxnav")  # whose versions results depend on
+LOCK_NAME = ".jaxnav.lock"  # the lock file of an output folder
+
+
+class FolderBusyError(OSError):
+    """Another run holds an output folder's lock."""
 
 
 def versions() -> dict:
     """Versions of the software that produced a result, and the platform."""
+    import jax  # here, so that reading records needs no jax
+
     return {
         "jax": jax.__version__,
         "numpy": np.__version__,
@@ -61,6 +83,48 @@ def fingerprint(data) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
+def strict(data):
+    """``data`` as plain JSON types with every non-finite float as ``None``: dicts
+    (keys as strings), lists (from tuples and NumPy arrays), NumPy scalars as Python
+    numbers. Anything else is left for the encoder's ``default``."""
+    if isinstance(data, dict):
+        return {str(k): strict(v) for k, v in data.items()}
+    if isinstance(data, list | tuple):
+        return [strict(v) for v in data]
+    if isinstance(data, np.ndarray):
+        return strict(data.tolist())
+    if isinstance(data, np.bool_):
+        return bool(data)
+    if isinstance(data, np.integer):
+        return int(data)
+    if isinstance(data, float | np.floating):
+        return float(data) if math.isfinite(data) else None
+    return data
+
+
+def dumps(data, **kw) -> str:
+    """Strict JSON text of ``data`` (:func:`strict`; ``allow_nan=False``; other
+    objects by ``str``); ``kw`` goes to :func:`json.dumps` (``indent``, ...)."""
+    return json.dumps(strict(data), allow_nan=False, default=str, **kw)
+
+
+def file_digest(path) -> str:
+    """SHA-256 of a file's bytes (read in blocks)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def array_digest(a) -> str:
+    """SHA-256 of an array's dtype, shape and bytes (bools packed to bits)."""
+    a = np.ascontiguousarray(a)
+    h = hashlib.sha256(f"{a.dtype.str}{a.shape}".encode())
+    h.update(np.packbits(a).tobytes() if a.dtype == bool else a.tobytes())
+    return h.hexdigest()
+
+
 def stamp(data: dict) -> tuple[str, dict]:
     """``(fingerprint, record)``: ``record`` is ``data`` plus ``"versions"`` (those of
     :data:`RESULT_VERSIONS`), ``fingerprint`` its :func:`fingerprint`."""
@@ -75,15 +139,21 @@ def write_text(path, text: str) -> None:
         tmp.write_text(text, encoding="utf-8")
 
 
+def read_record(path: Path) -> dict | None:
+    """The JSON object at ``path``; ``None`` when the file is missing, unreadable or
+    holds anything but an object."""
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):  # ValueError: bad JSON or not UTF-8
+        return None
+    return data if isinstance(data, dict) else None
+
+
 def saved_fingerprint(path: Path) -> str | None:
     """The ``"fingerprint"`` of the JSON record at ``path``; ``None`` when the file
-    is missing or unreadable."""
-    if not path.is_file():
-        return None
-    try:
-        return json.loads(path.read_text(encoding="utf-8")).get("fingerprint")
-    except (json.JSONDecodeError, UnicodeDecodeError):
-        return None
+    is missing, unreadable or not a record."""
+    fp = (read_record(path) or {}).get("fingerprint")
+    return fp if isinstance(fp, str) else None
 
 
 def stage(
@@ -97,18 +167,20 @@ def stage(
     """``(result, reused)``: a stage's result, reused from
     ``folder/stages/<name>.json`` when it was saved under the same :func:`stamp` of
     ``{"key": key}`` and the files ``needs`` (relative to ``folder``) still exist;
-    else ``compute()``, saved. The result is returned as it reads back from JSON
-    (tuples become lists, NumPy scalars floats), reused or not.
+    else ``compute()``, saved. The result is returned as it reads back from strict
+    JSON (:func:`strict`: tuples become lists, NumPy scalars numbers, NaN and
+    infinities ``None``), reused or not.
     """
     fp, _ = stamp({"key": key})
     path = folder / "stages" / f"{name}.json"
     if not fresh and all((folder / f).is_file() for f in needs):
-        if saved_fingerprint(path) == fp:
-            return json.loads(path.read_text(encoding="utf-8"))["result"], True
+        saved = read_record(path)
+        if saved is not None and saved.get("fingerprint") == fp and "result" in saved:
+            return saved["result"], True
     result = compute()
     record = {"fingerprint": fp, "key": key, "result": result}
-    write_text(path, json.dumps(record, default=float))
-    return json.loads(json.dumps(result, default=float)), False
+    write_text(path, dumps(record))
+    return json.loads(dumps(result)), False
 
 
 def claim(path: Path, manifest: dict) -> None:
@@ -126,4 +198,36 @@ def claim(path: Path, manifest: dict) -> None:
                 f"different study or jaxnav/JAX/NumPy version; use another --out"
             )
         return
-    write_text(path, json.dumps(manifest, indent=2, default=str))
+    write_text(path, dumps(manifest, indent=2))
+
+
+@contextlib.contextmanager
+def folder_lock(
+    folder: Path, wait: bool = True, notify: Callable[[str], None] | None = None
+) -> Iterator[None]:
+    """Hold the lock of an output folder (``folder/.jaxnav.lock``, created) for the
+    block: a second run into the same folder waits for the first (``notify`` is
+    told once) or, with ``wait=False``, fails. The lock is the operating system's
+    (``flock``), so a killed run never leaves it held.
+
+    Raises:
+        FolderBusyError: ``wait=False`` and another run holds the lock.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    lock = filelock.FileLock(folder / LOCK_NAME)
+    try:
+        lock.acquire(timeout=0)
+    except filelock.Timeout:
+        if not wait:
+            raise FolderBusyError(
+                f"{folder}: another jaxnav run is writing to this folder (it holds "
+                f"{folder / LOCK_NAME}); wait for it or use another --out"
+            ) from None
+        if notify is not None:
+            notify(f"jaxnav: waiting for another run in {folder} to finish")
+        lock.acquire()
+    try:
+        yield
+    finally:
+        lock.release()

@@ -55,7 +55,7 @@ from pathlib import Path
 
 import numpy as np
 
-from jaxnav import presets
+from jaxnav import memory, presets
 from jaxnav.experiments.config import (
     FINITE,
     MAX_OBSTACLES,
@@ -67,6 +67,7 @@ from jaxnav.experiments.config import (
 )
 from jaxnav.maps import grid as gridmod
 from jaxnav.maps.builtin import load_map
+from jaxnav.maps.clearance import field_shape
 from jaxnav.maps.formats import rows_to_grid
 from jaxnav.planning.route import PLANNER_KINDS
 from jaxnav.types import RobotParams, Weights, float32_leaves
@@ -80,6 +81,7 @@ __all__ = [
     "ROBOT_FIELDS",
     "WEIGHT_FIELDS",
     "BUILTIN_SCENARIOS",
+    "scenario_needs",
 ]
 
 ROBOT_FIELDS = RobotParams._fields
@@ -293,6 +295,32 @@ def parse_scenario(data: dict, source: str = "<dict>", base_dir=None) -> Scenari
         planner=planner,
         obstacles=obstacles,
         **opts,
+    )
+
+
+def scenario_needs(scenario: Scenario) -> list[memory.Need]:
+    """The parts of the peak memory of simulating one scenario
+    (:mod:`jaxnav.memory`: its map, the clearance field, planning, the trajectory),
+    each naming the key that causes it."""
+    grid = scenario.grid
+    rows, cols = field_shape(grid)
+    key = "map.rows" if scenario.map_ref == "<rows>" else "map.file"
+    where = (
+        f"{scenario.source}: {key} = {scenario.map_ref!r} "
+        f"({grid.cols} x {grid.rows} cells)"
+    )
+    dt = presets.preset(scenario.robot_preset)[2].dt
+    steps = math.ceil(scenario.max_time / dt - 1e-9)
+    return memory.map_needs(grid.rows * grid.cols, rows * cols, where) + (
+        memory.batch_needs(
+            1,
+            steps,
+            rows * cols,
+            1,
+            f"{scenario.source}: one mission",
+            f"{scenario.source}: planner.max_time = {scenario.max_time!r}",
+            where,
+        )
     )
 
 

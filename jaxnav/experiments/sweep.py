@@ -18,10 +18,23 @@ interrupted sweep loses at most the chunk in flight; a different study (or anoth
 jaxnav / JAX / NumPy version) in the same folder is refused. Rows are in a fixed
 order (scenario, then planner, then weight setting) and the same inputs give the
 same table.
+
+What "the same study" means is a fingerprint of every input's content
+(:func:`input_digests`: the study text, each scenario file, each map file and the
+grid read from it) with the resolved study and the versions; it is stored in
+``study.json`` and in each part's parquet metadata, and a part is reused only when
+its fingerprint and mission numbers match. Parts without a ``study.json`` are
+refused (``fresh=True`` discards them). One run at a time holds the folder
+(:func:`jaxnav.experiments.records.folder_lock`); a second one waits or, with
+``wait=False``, fails. Before anything is planned the run's peak memory is
+estimated (:func:`memory_needs`, :mod:`jaxnav.memory`) and refused above the
+budget; chunks are ``min(study.chunk, missions)`` missions.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import sys
 from dataclasses import dataclass, replace
@@ -29,14 +42,18 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 from tqdm import tqdm
 
+from jaxnav import memory
 from jaxnav.atomic import atomic_path
 from jaxnav.batch import simulate_list
 from jaxnav.experiments import records
+from jaxnav.experiments.config import ScenarioError
 from jaxnav.experiments.random_suite import study_scenarios
 from jaxnav.experiments.tables import mean_of, metric_rows, outcome_rates
-from jaxnav.maps.clearance import make_clearance_map
+from jaxnav.maps.clearance import field_shape, make_clearance_map
 from jaxnav.mission.spec import MissionConfig, make_params, make_spec, scenario_params
 from jaxnav.planning.route import global_plan
 from jaxnav.presets import paper_robot
@@ -45,6 +62,8 @@ from jaxnav.types import Weights
 __all__ = [
     "RESULT_COLUMNS",
     "SweepResult",
+    "input_digests",
+    "memory_needs",
     "missions",
     "run_chunk",
     "run_study",
@@ -77,6 +96,7 @@ RESULT_COLUMNS = (
     "n_braking",
 )
 _SCAN_CHUNK = 200  # scan steps per compiled call inside simulate_flat
+_PART_KEY = b"jaxnav"  # parquet metadata key of a part's fingerprint
 
 
 @dataclass(frozen=True)
@@ -147,8 +167,12 @@ def _cases(study) -> list[_Case]:
     return out
 
 
-def missions(study):
+def missions(study, cases=None):
     """Plan every (scenario, planner) once and list the missions (NumPy side).
+
+    Args:
+        study: the :class:`~jaxnav.experiments.study.Study`.
+        cases: its cases, if already made (the random suite is generated once).
 
     Returns:
         ``(rows, specs, cmaps, cfg)``: one dict per mission (the study columns of
@@ -157,7 +181,7 @@ def missions(study):
         clearance map per scenario and the shared
         :class:`~jaxnav.mission.spec.MissionConfig`.
     """
-    cases = _cases(study)
+    cases = _cases(study) if cases is None else cases
     base = MissionConfig()
     dt = base.dwa.dt
     steps = study.max_steps or max(math.ceil(c.max_time / dt - 1e-9) for c in cases)
@@ -168,9 +192,10 @@ def missions(study):
         for variant in variants:
             opts = case.planner if variant is None else variant.options()
             name = case.planner if variant is None else variant.name
-            targets, plan = global_plan(
+            planned = global_plan(
                 case.grid, case.start[:2], case.goal, opts, float(case.robot.radius)
             )
+            targets, plan = planned[0], planned[-1]  # (targets, ..., plan)
             plans.append((ci, name, targets, plan))
     n_keys = max(len(t) for _, _, t, _ in plans)
     cfg = MissionConfig(
@@ -268,12 +293,38 @@ def _strip_sources(data):
     return data
 
 
+def input_digests(study) -> dict:
+    """SHA-256 of the content of every input of a study: its text, and per
+    scenario its file, its map file (a ROS map's image too) and the grid read from
+    them (occupancy, resolution, origin). Built-in maps have no file of their own:
+    their grid stands for them."""
+    out = {"study_text": hashlib.sha256(study.text.encode("utf-8")).hexdigest()}
+    for i, (ref, sc) in enumerate(
+        zip(study.scenario_refs, study.scenarios, strict=True)
+    ):
+        grid = sc.grid
+        files = {"ref": ref}
+        for what, name in (
+            ("scenario file", sc.source),
+            ("map file", grid.name),
+            ("image file", grid.meta.get("image")),
+        ):
+            if name and Path(name).is_file():
+                files[what] = records.file_digest(name)
+        frame = json.dumps([grid.resolution, list(grid.origin)])
+        files["grid"] = records.array_digest(grid.occupied) + ":" + frame
+        out[f"suite.scenarios[{i}]"] = files
+    return out
+
+
 def _manifest(study, rows, cfg) -> dict:
+    inputs = input_digests(study)
     fp, record = records.stamp(
         {
             "study": _strip_sources(study.to_dict()),
             "n_missions": len(rows),
             "max_steps": cfg.max_steps,
+            "inputs": {k: _strip_ref(v) for k, v in inputs.items()},
         }
     )
     return {
@@ -283,25 +334,142 @@ def _manifest(study, rows, cfg) -> dict:
         "environment": records.versions(),
         "resolved": study.to_dict(),
         **record,
+        "inputs": inputs,
     }
 
 
-def _write_parquet(table, path: Path) -> None:
+def _strip_ref(v):
+    return {k: x for k, x in v.items() if k != "ref"} if isinstance(v, dict) else v
+
+
+def _changed(old: dict | None, new: dict) -> str:
+    """What differs between a saved manifest and this run's, in words."""
+    saved = (old or {}).get("inputs")
+    if isinstance(saved, dict):
+        for key, digests in new["inputs"].items():
+            was = saved.get(key)
+            if was == digests:
+                continue
+            if not isinstance(digests, dict) or not isinstance(was, dict):
+                return "the study file changed" if key == "study_text" else key
+            what = [k for k in digests if k != "ref" and was.get(k) != digests[k]]
+            return f"{key} = {digests['ref']!r}: its {' and '.join(what)} changed"
+    return "other settings or jaxnav/JAX/NumPy versions"
+
+
+def _claim(out: Path, manifest: dict) -> None:
+    path = out / "study.json"
+    saved = records.read_record(path)
+    if path.is_file() and records.saved_fingerprint(path) != manifest["fingerprint"]:
+        raise ScenarioError(
+            f"{path}: fingerprint = {(saved or {}).get('fingerprint')!r}: the folder "
+            f"holds the results of a different study ({_changed(saved, manifest)}); "
+            f"rerun with --fresh to discard them, or use another --out"
+        )
+    parts = sorted((out / "parts").glob("part-*.parquet"))
+    if not path.is_file() and parts:
+        raise ScenarioError(
+            f"{out / 'parts'}: {len(parts)} saved parts but no study.json to check "
+            f"them against; rerun with --fresh to discard them, or use another --out"
+        )
+    records.claim(path, manifest)
+
+
+def _discard(out: Path) -> None:
+    """Remove what a sweep wrote in ``out`` (for ``fresh``); nothing else."""
+    for p in sorted((out / "parts").glob("part-*.parquet")):
+        p.unlink()
+    for name in ("study.json", "results.parquet", "summary.csv"):
+        (out / name).unlink(missing_ok=True)
+
+
+def _write_parquet(table, path: Path, fingerprint: str | None = None) -> None:
+    """Write ``table`` atomically; a part also stores its study's fingerprint."""
+    arrow = pa.Table.from_pandas(table, preserve_index=False)
+    if fingerprint is not None:
+        note = records.dumps({"fingerprint": fingerprint}).encode("utf-8")
+        arrow = arrow.replace_schema_metadata(
+            {**(arrow.schema.metadata or {}), _PART_KEY: note}
+        )
     with atomic_path(path) as tmp:
-        table.to_parquet(tmp, index=False)
+        pq.write_table(arrow, tmp)
 
 
-def _part_done(path: Path, expected) -> bool:
+def _part_done(path: Path, expected, fingerprint: str) -> bool:
+    """Whether the part at ``path`` holds the missions ``expected`` of the study
+    with this fingerprint (else it is recomputed)."""
     if not path.is_file():
         return False
     try:
+        meta = pq.read_schema(path).metadata or {}
+        saved = json.loads(meta.get(_PART_KEY, b"{}"))
+        if not isinstance(saved, dict) or saved.get("fingerprint") != fingerprint:
+            return False
         got = pd.read_parquet(path, columns=["mission"])["mission"].tolist()
     except Exception:  # unreadable part: recompute it
         return False
     return got == expected
 
 
-def run_study(study, out_dir, progress: bool = True) -> SweepResult:
+def memory_needs(study, cases=None) -> list[memory.Need]:
+    """The parts of a sweep's peak memory (:mod:`jaxnav.memory`), from its inputs
+    alone: each scenario's map and clearance field, the missions' rows, and one
+    chunk of missions with a field copy per mission; each part names its input."""
+    cases = _cases(study) if cases is None else cases
+    dt = MissionConfig().dwa.dt
+    n_planners = len(study.planners or [None])
+    n_missions = len(cases) * n_planners * len(study.weights)
+    chunk = min(study.chunk, n_missions)
+    longest = max(cases, key=lambda c: c.max_time)
+    steps = study.max_steps or math.ceil(longest.max_time / dt - 1e-9)
+    needs, biggest, biggest_cells = [], None, 0
+    for i, case in enumerate(cases):  # the study's scenarios first, then random ones
+        rows, cols = field_shape(case.grid)
+        if i < len(study.scenarios):
+            cause = (
+                f"{study.source}: suite.scenarios[{i}] = {study.scenario_refs[i]!r}: "
+                f"map = {study.scenarios[i].map_ref!r} ({case.grid.cols} x "
+                f"{case.grid.rows} cells)"
+            )
+        else:
+            cause = f"{study.source}: suite.random ({case.name})"
+        needs += memory.map_needs(case.grid.rows * case.grid.cols, rows * cols, cause)
+        if rows * cols > biggest_cells:
+            biggest, biggest_cells = cause, rows * cols
+    where = f"{study.source}: "
+    needs.append(
+        memory.Need(
+            "mission rows",
+            memory.ROW * n_missions,
+            f"{where}{n_missions:,} missions ({len(cases)} scenarios x "
+            f"{n_planners} planners x {len(study.weights)} weight settings)",
+        )
+    )
+    steps_cause = (
+        f"{where}study.max_steps = {study.max_steps}"
+        if study.max_steps
+        else f"{longest.source}: planner.max_time = {longest.max_time}"
+    )
+    needs += memory.batch_needs(
+        chunk,
+        steps,
+        biggest_cells,
+        chunk,
+        f"{where}study.chunk = {study.chunk} ({chunk} missions per call)",
+        steps_cause,
+        f"{where}study.chunk = {study.chunk}, one field per mission ({biggest})",
+    )
+    return needs
+
+
+def run_study(
+    study,
+    out_dir,
+    progress: bool = True,
+    memory_budget="default",
+    wait: bool = True,
+    fresh: bool = False,
+) -> SweepResult:
     """Run (or resume) a study; see the module docstring for what is written.
 
     Args:
@@ -309,28 +477,53 @@ def run_study(study, out_dir, progress: bool = True) -> SweepResult:
             (:func:`~jaxnav.experiments.study.load_study`).
         out_dir: output folder (created; reused to resume).
         progress: show a tqdm bar over the chunks on stderr.
+        memory_budget: [bytes], ``None`` for none, or a ``--memory-budget`` text
+            (:func:`jaxnav.memory.resolve_budget`; ``"default"``: 80 % of the
+            machine's memory).
+        wait: wait for another run holding ``out_dir`` (else fail at once).
+        fresh: discard what an earlier sweep left in ``out_dir`` first.
 
     Raises:
-        ScenarioError: ``out_dir`` holds another study's results.
+        ScenarioError: ``out_dir`` holds another study's results, or parts without
+            a ``study.json``.
+        MemoryBudgetError: the estimate exceeds the budget.
+        FolderBusyError: ``wait=False`` and another run holds ``out_dir``.
     """
     out = Path(out_dir)
-    rows, specs, cmaps, cfg = missions(study)
-    records.claim(out / "study.json", _manifest(study, rows, cfg))
+    if isinstance(memory_budget, str):
+        text = None if memory_budget == "default" else memory_budget
+        memory_budget = memory.resolve_budget(text)
+    cases = _cases(study)
+    memory.check(memory_needs(study, cases), memory_budget)
+    notify = (lambda m: print(m, file=sys.stderr)) if progress else None
+    with records.folder_lock(out, wait=wait, notify=notify):
+        if fresh:
+            _discard(out)
+        return _run(study, out, cases, progress)
+
+
+def _run(study, out: Path, cases, progress: bool) -> SweepResult:
+    rows, specs, cmaps, cfg = missions(study, cases)
+    manifest = _manifest(study, rows, cfg)
+    _claim(out, manifest)
+    fp = manifest["fingerprint"]
     shape = tuple(max(c.field.shape[i] for c in cmaps) for i in (0, 1))
-    n_chunks = math.ceil(len(rows) / study.chunk)
+    chunk = min(study.chunk, len(rows))
+    n_chunks = math.ceil(len(rows) / chunk)
     resumed = 0
     parts = []
     bar = tqdm(
         range(n_chunks), desc="sweep chunks", disable=not progress, file=sys.stderr
     )
     for c in bar:
-        chunk_rows = rows[c * study.chunk : (c + 1) * study.chunk]
+        chunk_rows = rows[c * chunk : (c + 1) * chunk]
         path = out / "parts" / f"part-{c:05d}.parquet"
-        if _part_done(path, [r["mission"] for r in chunk_rows]):
+        if _part_done(path, [r["mission"] for r in chunk_rows], fp):
             resumed += 1
         else:
-            done = run_chunk(chunk_rows, specs, cmaps, shape, cfg, study.chunk)
-            _write_parquet(pd.DataFrame(done, columns=list(RESULT_COLUMNS)), path)
+            done = run_chunk(chunk_rows, specs, cmaps, shape, cfg, chunk)
+            table = pd.DataFrame(done, columns=list(RESULT_COLUMNS))
+            _write_parquet(table, path, fp)
         parts.append(path)
     bar.close()
     table = pd.concat([pd.read_parquet(p) for p in parts], ignore_index=True)

@@ -4,7 +4,9 @@ otherwise; a folder's manifest refuses another study; writes leave no temporary.
 from __future__ import annotations
 
 import json
+import math
 
+import numpy as np
 import pytest
 
 from jaxnav.experiments import records
@@ -61,3 +63,56 @@ def test_claim_writes_once_and_refuses_another_fingerprint(tmp_path):
     with pytest.raises(ScenarioError, match=r"study.json: fingerprint = 'abc'"):
         records.claim(path, {"fingerprint": "def"})
     assert sorted(p.name for p in path.parent.iterdir()) == ["study.json"]
+
+
+def test_strict_json_has_no_nan_or_infinity():
+    data = {
+        "a": math.nan,
+        "b": [math.inf, -math.inf, 1.5],
+        "c": np.float32(np.nan),
+        "d": np.arange(3),
+        "e": (np.int64(2), np.bool_(True)),
+        1: "key",
+    }
+    text = records.dumps(data)
+    want = {"a": None, "b": [None, None, 1.5], "c": None, "d": [0, 1, 2]}
+    assert json.loads(text) == {**want, "e": [2, True], "1": "key"}
+    json.loads(text, parse_constant=lambda c: pytest.fail(f"non-strict {c}"))
+
+
+def test_a_stage_with_nan_is_saved_strict_and_reads_back_the_same(tmp_path):
+    first, _ = records.stage(tmp_path, "s", {}, lambda: {"mean": math.nan, "n": 0})
+    again, reused = records.stage(tmp_path, "s", {}, lambda: pytest.fail("reused"))
+    assert reused and first == again == {"mean": None, "n": 0}
+    assert "NaN" not in (tmp_path / "stages" / "s.json").read_text()
+
+
+@pytest.mark.parametrize("text", ["[1, 2]", '"text"', "{bad", "\xff\xfe"])
+def test_a_record_that_is_not_an_object_has_no_fingerprint(tmp_path, text):
+    path = tmp_path / "study.json"
+    path.write_bytes(text.encode("latin-1"))
+    assert records.read_record(path) is None and records.saved_fingerprint(path) is None
+    with pytest.raises(ScenarioError, match="fingerprint = None"):
+        records.claim(path, {"fingerprint": "abc"})
+
+
+def test_digests_see_content_not_names(tmp_path):
+    (tmp_path / "a.map").write_text("x")
+    (tmp_path / "b.map").write_text("x")
+    assert records.file_digest(tmp_path / "a.map") == records.file_digest(
+        tmp_path / "b.map"
+    )
+    occ = np.zeros((3, 4), bool)
+    moved = occ.copy()
+    moved[1, 2] = True
+    assert records.array_digest(occ) != records.array_digest(moved)
+    assert records.array_digest(occ) != records.array_digest(occ.reshape(4, 3))
+
+
+def test_folder_lock_refuses_a_second_holder_without_waiting(tmp_path):
+    with records.folder_lock(tmp_path / "out"):
+        with pytest.raises(records.FolderBusyError, match="another jaxnav run"):
+            with records.folder_lock(tmp_path / "out", wait=False):
+                pass
+    with records.folder_lock(tmp_path / "out", wait=False):  # free again
+        pass

@@ -4,16 +4,20 @@ refusing a different study, and the CLI."""
 from __future__ import annotations
 
 import dataclasses
+import shutil
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from jaxnav import cli
-from jaxnav.experiments import study, sweep
+from jaxnav import cli, memory
+from jaxnav.experiments import records, study, sweep
 from jaxnav.experiments.scenario import ScenarioError, parse_scenario
+from jaxnav.maps.formats import write_movingai_map
+from jaxnav.maps.grid import make_grid
 from jaxnav.mission.result import simulate
 from tests.experiments.rooms import ROOM, STUDY, toml_room
+from tests.helpers import ROOM_ROWS
 
 
 @pytest.fixture(scope="module")
@@ -102,6 +106,7 @@ def test_interrupted_sweep_keeps_finished_chunks_and_resumes(
     with pytest.raises(KeyboardInterrupt):
         sweep.run_study(st, tmp_path / "out", progress=False)
     files = sorted(p.name for p in (tmp_path / "out").rglob("*") if p.is_file())
+    files.remove(records.LOCK_NAME)  # the folder's lock file stays
     assert files == ["part-00000.parquet", "study.json"]  # no temporaries, no table
     monkeypatch.setattr(sweep, "run_chunk", original)
     done = sweep.run_study(st, tmp_path / "out", progress=False)
@@ -130,3 +135,75 @@ def test_cli_sweep_runs_and_reports_bad_input_in_one_line(
     assert cli.main(["sweep", str(bad), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "weights.phi" in err[0]
+
+
+def _map_study(folder, rows) -> study.Study:
+    """The room study with the room as a .map file (so that it can be edited)."""
+    write_movingai_map(make_grid(np.array([[c == "@" for c in r] for r in rows])),
+                       folder / "room.map")  # fmt: skip
+    text = toml_room().split("[start]")[1]
+    (folder / "room_file.toml").write_text(f'[map]\nfile = "room.map"\n[start]{text}')
+    (folder / "study.toml").write_text(STUDY.replace("room.toml", "room_file.toml"))
+    return study.load_study(folder / "study.toml")
+
+
+def test_a_map_edit_is_refused_then_recomputed_never_answered_from_stale_parts(
+    first_run, tmp_path
+):
+    _, res = first_run
+    st = _map_study(tmp_path, ROOM_ROWS)
+    before = sweep.run_study(st, tmp_path / "out", progress=False)
+    labels = ["case", "case_source"]  # the same room as a file: the same results
+    pd.testing.assert_frame_equal(
+        before.table.drop(columns=labels), res.table.drop(columns=labels)
+    )
+    taller = list(ROOM_ROWS)
+    taller[3] = taller[8] = taller[4]  # the block grows by a row each way; same size
+    edited = _map_study(tmp_path, taller)
+    with pytest.raises(ScenarioError) as err:
+        sweep.run_study(edited, tmp_path / "out", progress=False)
+    why = "suite.scenarios[0] = 'room_file.toml': its map file and grid changed"
+    assert why in str(err.value) and "--fresh" in str(err.value)
+    after = sweep.run_study(edited, tmp_path / "out", progress=False, fresh=True)
+    assert after.n_resumed == 0
+    assert (after.table["plan_length"] > before.table["plan_length"]).all()
+
+
+def test_a_part_of_another_study_is_recomputed_not_reused(first_run, tmp_path):
+    st, res = first_run
+    other = dataclasses.replace(st, weights=tuple((*w[:3], 0.4) for w in st.weights))
+    done = sweep.run_study(other, tmp_path / "other", progress=False)
+    assert not done.table["smooth"].equals(res.table["smooth"])
+    foreign = tmp_path / "other" / "parts" / "part-00001.parquet"
+    shutil.copy(foreign, res.out_dir / "parts" / "part-00001.parquet")
+    again = sweep.run_study(st, res.out_dir, progress=False)
+    assert again.n_resumed == 1  # part 0 only: part 1 has the other fingerprint
+    pd.testing.assert_frame_equal(again.table, res.table)
+
+
+def test_chunks_are_never_larger_than_the_missions(first_run, tmp_path, monkeypatch):
+    st, _ = first_run
+    big = dataclasses.replace(st, chunk=200_000)
+    calls = []
+
+    def record(rows, specs, cmaps, shape, cfg, chunk):
+        calls.append((len(rows), chunk))
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep, "run_chunk", record)
+    with pytest.raises(KeyboardInterrupt):
+        sweep.run_study(big, tmp_path / "out", progress=False)
+    assert calls == [(16, 16)]
+    need = {n.what: n.bytes for n in sweep.memory_needs(big)}
+    assert need["mission state"] == 16 * memory.MISSION
+
+
+def test_a_sweep_over_the_memory_budget_is_refused_before_it_writes(
+    first_run, tmp_path
+):
+    st, _ = first_run
+    with pytest.raises(memory.MemoryBudgetError) as err:
+        sweep.run_study(st, tmp_path / "out", progress=False, memory_budget=10**6)
+    assert str(err.value).startswith(f"{st.source}: ")
+    assert "more than the memory budget of 977 KiB" in str(err.value)
+    assert not (tmp_path / "out").exists()
