@@ -2,26 +2,41 @@
 
 Each subcommand is a pair ``_add_<cmd>(subparsers)`` / ``_cmd_<cmd>(args) -> int``
 registered in :data:`COMMANDS`. Bad input (unreadable files, bad coordinates, a
-blocked start) exits with status 2 and one line ``jaxnav: error: ...`` on stderr.
-Coordinates on the command line are cells ``X,Y`` = ``(col, line)``, as in MovingAI
-``.scen`` files. Only the NumPy side is imported at the top: ``jaxnav --help``,
-``plan`` and ``scen`` never load jax; the other commands import what they run.
+blocked start, a run over the memory budget) exits with status 2 and one line
+``jaxnav: error: ...`` on stderr, also under ``python -W error`` (a warning turned
+into an error is reported the same way); warnings of a run that succeeds follow its
+output as ``jaxnav: warning: ...`` lines. JSON output is strict (no NaN or
+Infinity: :func:`jaxnav.experiments.records.dumps`). Coordinates on the command
+line are cells ``X,Y`` = ``(col, line)``, as in MovingAI ``.scen`` files; negative
+ones may follow their option (``--start -1,0``). Only the NumPy side is imported at
+the top: ``jaxnav --help``, ``plan`` and ``scen`` never load jax; the other commands
+import what they run, after :func:`enable_compile_cache`.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
+import re
 import sys
+import warnings
 from collections.abc import Callable
+from pathlib import Path
 
+from jaxnav import memory
+from jaxnav.atomic import check_target
+from jaxnav.experiments.records import dumps
 from jaxnav.maps.builtin import load_map
 from jaxnav.planning import astar, scen
 from jaxnav.planning.route import A_STAR_KINDS, planner_options
 
-__all__ = ["main", "COMMANDS"]
+__all__ = ["main", "COMMANDS", "enable_compile_cache", "NO_CACHE_ENV"]
+
+NO_CACHE_ENV = "JAXNAV_NO_COMPILE_CACHE"  # set to 1: no persistent compilation cache
+# options whose value may start with "-" (negative cells)
+_NEGATIVE_OK = ("--start", "--goal")
+_PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
 
 
 class _UsageError(ValueError):
@@ -50,6 +65,36 @@ def _num(value: float) -> float | None:
     return float(value) if math.isfinite(value) else None
 
 
+def _add_budget(p) -> None:
+    p.add_argument(
+        "--memory-budget",
+        metavar="SIZE",
+        help="refuse a run whose estimated peak memory exceeds SIZE (e.g. 4G, 512M; "
+        "'none': no limit; default: 80%% of this machine's memory)",
+    )
+
+
+def enable_compile_cache() -> str | None:
+    """Turn on JAX's persistent compilation cache in a per-user folder
+    (``$XDG_CACHE_HOME/jaxnav/jax``, default ``~/.cache/jaxnav/jax``), unless
+    ``JAXNAV_NO_COMPILE_CACHE=1``; a second run of the same command then loads its
+    compiled code instead of compiling it. Called before a command imports what
+    runs jax. Returns the folder, or ``None`` when off or not writable."""
+    if os.environ.get(NO_CACHE_ENV, "") not in ("", "0"):
+        return None
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join("~", ".cache")
+    folder = Path(base).expanduser() / "jaxnav" / "jax"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None  # a read-only home: run without the cache
+    import jax
+
+    jax.config.update("jax_compilation_cache_dir", str(folder))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    return str(folder)
+
+
 def _pair(xy) -> str:
     return f"{xy[0]},{xy[1]}"
 
@@ -73,6 +118,8 @@ def _add_plan(subparsers) -> None:
 
 
 def _cmd_plan(args) -> int:
+    if args.plot:
+        check_target(args.plot, _PLOT_SUFFIXES)
     grid = load_map(args.map)
     start, goal = args.start[::-1], args.goal[::-1]  # (x, y) -> (row, col)
     res = astar.plan(grid, start, goal, planner_options(args.planner))
@@ -104,7 +151,7 @@ def _cmd_plan(args) -> int:
             "key_nodes": _xy_list(res.key_cells),
             "key_xy": res.key_xy.tolist(),
         }
-        print(json.dumps(out))
+        print(dumps(out))
     else:
         print(f"map      {grid.name} ({grid.cols}x{grid.rows}, {grid.resolution} m)")
         print(f"planner  {args.planner}")
@@ -143,8 +190,8 @@ def _cmd_scen(args) -> int:
         problems = problems[: args.limit]
     results, summary = scen.run_scen(grid, problems, args.planner, str(args.scen))
     if args.json:
-        print(json.dumps({"map": grid.name, "scen": str(args.scen),
-                          "results": results, "summary": summary}))  # fmt: skip
+        print(dumps({"map": grid.name, "scen": str(args.scen),
+                     "results": results, "summary": summary}))  # fmt: skip
     else:
         print(f"{'#':>5} {'start':>11} {'goal':>11} {'optimal':>12} {'length':>12} "
               f"{'ok':>3} {'expanded':>9} {'time_ms':>9} {'turns':>5}")  # fmt: skip
@@ -171,28 +218,37 @@ def _add_simulate(subparsers) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE.png", help="write a figure of the run")
     p.add_argument("--gif", metavar="FILE.gif", help="write an animation of the run")
+    _add_budget(p)
 
 
 def _cmd_simulate(args) -> int:
-    from jaxnav.experiments.scenario import load_scenario
-    from jaxnav.mission.result import simulate
-    from jaxnav.plot.mission import animate_mission, plot_mission
+    for path, suffixes in ((args.plot, _PLOT_SUFFIXES), (args.gif, (".gif",))):
+        if path:  # before the mission runs
+            check_target(path, suffixes)
+    from jaxnav.experiments.scenario import load_scenario, scenario_needs
 
     scenario = load_scenario(args.scenario)
+    memory.check(scenario_needs(scenario), memory.resolve_budget(args.memory_budget))
+    from jaxnav.mission.result import simulate
+
     result = simulate(scenario)
-    if args.plot:
-        plot_mission(scenario.grid, result, args.plot)
-    if args.gif:
-        animate_mission(scenario.grid, result, args.gif)
     out = result.to_json()
     if args.json:
-        print(json.dumps(out))
+        print(dumps(out))
     else:
         for key in ("success", "collided", "reason", "time_s", "path_length",
                     "min_clearance", "steps"):  # fmt: skip
             value = out[key]
             text = f"{value:.3f}" if isinstance(value, float) else str(value)
             print(f"{key:<14} {text}")
+    sys.stdout.flush()  # the result stands even if a figure cannot be written
+    if args.plot or args.gif:
+        from jaxnav.plot.mission import animate_mission, plot_mission
+
+        if args.plot:
+            plot_mission(scenario.grid, result, args.plot)
+        if args.gif:
+            animate_mission(scenario.grid, result, args.gif)
     return 0
 
 
@@ -244,13 +300,31 @@ def _add_sweep(subparsers) -> None:
         help="output folder, reused to resume (default: sweep_out)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_budget(p)
+    p.add_argument(
+        "--no-wait",
+        action="store_true",
+        help="fail at once if another run is writing to --out (default: wait for it)",
+    )
+    p.add_argument(
+        "--fresh",
+        action="store_true",
+        help="discard the parts an earlier sweep left in --out and run all again",
+    )
 
 
 def _cmd_sweep(args) -> int:
     from jaxnav.experiments.study import load_study
     from jaxnav.experiments.sweep import run_study
 
-    res = run_study(load_study(args.study), args.out, progress=not args.no_progress)
+    res = run_study(
+        load_study(args.study),
+        args.out,
+        progress=not args.no_progress,
+        memory_budget=memory.resolve_budget(args.memory_budget),
+        wait=not args.no_wait,
+        fresh=args.fresh,
+    )
     best = res.summary.sort_values("success_rate", ascending=False, kind="stable")
     print(
         f"{len(res.table)} missions in {res.n_chunks} chunks ({res.n_resumed} "
@@ -269,6 +343,9 @@ COMMANDS: list[tuple[str, Callable, Callable]] = [
     ("reproduce", _add_reproduce, _cmd_reproduce),
     ("sweep", _add_sweep, _cmd_sweep),
 ]
+_USES_JAX = {"simulate", "reproduce", "sweep"}  # enable_compile_cache() first
+# what the command line reports as bad input (one line, status 2), not as a bug
+_BAD_INPUT = (ValueError, OSError, ArithmeticError, MemoryError, Warning)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -281,21 +358,57 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _negatives(argv: list[str]) -> list[str]:
+    """``--start -1,0`` as ``--start=-1,0`` (argparse takes ``-1,0`` for an
+    option)."""
+    out, it = [], iter(argv)
+    for tok in it:
+        nxt = next(it, None) if tok in _NEGATIVE_OK else None
+        if nxt is not None and re.match(r"-[0-9.]", nxt):
+            out.append(f"{tok}={nxt}")
+        else:
+            out += [tok] if nxt is None else [tok, nxt]
+    return out
+
+
+def _message(err: BaseException) -> str:
+    """The error as one line."""
+    text = " ".join(str(err).split())
+    if isinstance(err, _UsageError) and text.startswith("jaxnav"):
+        text = text.split(": ", 1)[-1]
+    if isinstance(err, Warning):  # raised by -W error
+        return f"{type(err).__name__}: {text}"
+    if isinstance(err, MemoryError):
+        return f"out of memory ({text or 'MemoryError'}); see --memory-budget"
+    return text or repr(err)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status (0 ok, 1 no path, 2 bad input)."""
-    try:
-        args = _parser().parse_args(argv)
-        run = {name: cmd for name, _, cmd in COMMANDS}[args.command]
-        return run(args)
-    except BrokenPipeError:  # e.g. piped into head: stop quietly
-        sys.stdout = open(os.devnull, "w")  # as the Python docs advise
-        return 1
-    except (ValueError, OSError) as err:
-        message = str(err).strip().splitlines()[0] if str(err).strip() else repr(err)
-        if isinstance(err, _UsageError) and message.startswith("jaxnav"):
-            message = message.split(": ", 1)[-1]
-        print(f"jaxnav: error: {message}", file=sys.stderr)
-        return 2
+    argv = _negatives(list(sys.argv[1:] if argv is None else argv))
+    with warnings.catch_warnings(record=True) as caught:
+        try:
+            args = _parser().parse_args(argv)
+            if args.command in _USES_JAX:
+                enable_compile_cache()
+            status = {name: cmd for name, _, cmd in COMMANDS}[args.command](args)
+        except BrokenPipeError:  # e.g. piped into head: stop quietly
+            devnull = os.open(os.devnull, os.O_WRONLY)  # as the Python docs advise
+            os.dup2(devnull, sys.stdout.fileno())
+            return 1
+        except KeyboardInterrupt:
+            print("jaxnav: interrupted", file=sys.stderr)
+            return 130
+        except _BAD_INPUT as err:
+            print(f"jaxnav: error: {_message(err)}", file=sys.stderr)
+            return 2
+    seen = set()
+    for w in caught:  # after the output, one line each
+        line = f"jaxnav: warning: {_message(w.message)}"
+        if line not in seen:
+            seen.add(line)
+            print(line, file=sys.stderr)
+    return status
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=1")
+os.environ.setdefault("JAXNAV_NO_COMPILE_CACHE", "1")  # tests never use the cache
 
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 

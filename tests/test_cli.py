@@ -4,13 +4,17 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import shutil
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from jaxnav import cli
 from jaxnav.cli import main
 from jaxnav.maps.builtin import builtin_map
 from jaxnav.maps.formats import write_movingai_map
@@ -18,6 +22,7 @@ from jaxnav.maps.grid import make_grid
 from jaxnav.planning import astar
 from jaxnav.planning.route import planner_options
 from jaxnav.planning.scen import read_scen
+from tests.helpers import DATA
 
 
 def _one_error_line(capsys) -> str:
@@ -247,3 +252,40 @@ def test_module_and_console_script_run(tmp_path):
         timeout=120,
     )
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1
+
+
+BAD = DATA / "bad"  # the corpus of bad inputs and the message each must give
+BAD_CASES = tomllib.loads((BAD / "cases.toml").read_text(encoding="utf-8"))["case"]
+
+
+@pytest.fixture
+def bad_corpus(tmp_path, monkeypatch):
+    """A copy of tests/data/bad as the working directory (runs may write there)."""
+    shutil.copytree(BAD, tmp_path / "bad")
+    monkeypatch.chdir(tmp_path / "bad")
+    monkeypatch.setenv(cli.NO_CACHE_ENV, "1")
+
+
+@pytest.mark.parametrize("case", BAD_CASES, ids=lambda c: " ".join(c["argv"][:2]))
+def test_bad_input_corpus_exits_2_with_its_one_line(bad_corpus, capsys, case):
+    assert main(case["argv"]) == 2
+    line = _one_error_line(capsys)
+    assert case["expect"] in line, line
+    assert capsys.readouterr().out == ""
+
+
+def test_bad_input_exits_2_in_one_line_under_python_w_error(tmp_path):
+    shutil.copytree(BAD, tmp_path / "bad")
+    env = {**os.environ, cli.NO_CACHE_ENV: "1"}
+    for argv, needle in [
+        (["plan", "bomb.png", "--start", "0,0", "--goal", "1,1"], "too large"),
+        (["simulate", "start_inf.toml", "--json"], "start.x = inf"),
+        (["simulate", "ok.toml", "--gif", "ok.toml/x.gif"], "not a folder"),
+    ]:
+        done = subprocess.run(
+            [sys.executable, "-W", "error", "-m", "jaxnav.cli", *argv],
+            capture_output=True, text=True, timeout=300, cwd=tmp_path / "bad", env=env,
+        )  # fmt: skip
+        assert done.returncode == 2, done.stderr
+        assert done.stderr.count("\n") == 1 and needle in done.stderr, done.stderr
+        assert done.stderr.startswith("jaxnav: error: ") and done.stdout == ""

@@ -4,7 +4,10 @@ refusing a different study, and the CLI."""
 from __future__ import annotations
 
 import dataclasses
+import os
 import shutil
+import subprocess
+import sys
 
 import numpy as np
 import pandas as pd
@@ -207,3 +210,36 @@ def test_a_sweep_over_the_memory_budget_is_refused_before_it_writes(
     assert str(err.value).startswith(f"{st.source}: ")
     assert "more than the memory budget of 977 KiB" in str(err.value)
     assert not (tmp_path / "out").exists()
+
+
+def test_a_busy_folder_waits_or_fails_in_one_line(first_run, study_dir, capsys):
+    _, res = first_run
+    argv = ["sweep", str(study_dir / "study.toml"), "--out", str(res.out_dir),
+            "--no-progress"]  # fmt: skip
+    with records.folder_lock(res.out_dir):  # another run holds the folder
+        assert cli.main([*argv, "--no-wait"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "another jaxnav run is writing to this folder" in err[0]
+    assert cli.main(argv) == 0  # the lock is free again
+
+
+def test_two_concurrent_sweeps_into_one_folder_both_finish(tmp_path):
+    (tmp_path / "room.toml").write_text(
+        toml_room().replace("max_time = 30.0", "max_time = 3.0"), encoding="utf-8"
+    )
+    (tmp_path / "s.toml").write_text(
+        '[study]\nchunk = 1\n[suite]\nscenarios = ["room.toml"]\n[[planners]]\n'
+        'kind = "traditional"\n[weights]\nsmooth = [0.0, 0.2, 0.4]\n'
+    )
+    cmd = [sys.executable, "-m", "jaxnav.cli", "sweep", "s.toml", "--out", "out",
+           "--no-progress"]  # fmt: skip
+    env = {**os.environ, cli.NO_CACHE_ENV: "1"}
+    pipes = {"stdout": subprocess.PIPE, "stderr": subprocess.PIPE, "text": True}
+    runs = [subprocess.Popen(cmd, cwd=tmp_path, env=env, **pipes) for _ in range(2)]
+    outs = [r.communicate(timeout=600) for r in runs]
+    assert [r.returncode for r in runs] == [0, 0], outs
+    assert sorted("(3 resumed)" in out for out, _ in outs) == [False, True], outs
+    table = pd.read_parquet(tmp_path / "out" / "results.parquet")
+    assert table["mission"].tolist() == [0, 1, 2]
+    leftovers = [p.name for p in (tmp_path / "out").rglob(".*") if p.is_file()]
+    assert leftovers == [records.LOCK_NAME]  # no temporaries
