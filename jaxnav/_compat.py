@@ -11,6 +11,8 @@ from jaxnav.
 
 from __future__ import annotations
 
+import importlib
+import importlib.util
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from types import ModuleType
@@ -28,7 +30,8 @@ def moved_names(
     Args:
         old: the old module's name, e.g. ``"jaxnav.dwa"``.
         modules: where its public names live now, searched in order by their
-            ``__all__``.
+            ``__all__``: modules, or module names imported at the first lookup
+            (so that importing a package does not import its heavy modules).
         renamed: old name -> ``(module, new name)`` for names that changed.
 
     Returns:
@@ -38,10 +41,21 @@ def moved_names(
     renamed = dict(renamed or {})
 
     def __getattr__(name: str):
+        if name.startswith("__") or _is_submodule(old, name):
+            # the module protocol (__path__, ...), or a submodule not yet imported:
+            # the import system imports it after this AttributeError
+            raise AttributeError(f"module {old!r} has no attribute {name!r}")
         if name in renamed:
             module, new = renamed[name]
         else:
-            found = [m for m in modules if name in getattr(m, "__all__", ())]
+            found = [
+                m
+                for m in (
+                    importlib.import_module(m) if isinstance(m, str) else m
+                    for m in modules
+                )
+                if name in getattr(m, "__all__", ())
+            ]
             if not found:
                 raise AttributeError(f"module {old!r} has no attribute {name!r}")
             module, new = found[0], name
@@ -54,3 +68,10 @@ def moved_names(
         return getattr(module, new)
 
     return __getattr__
+
+
+def _is_submodule(package: str, name: str) -> bool:
+    try:
+        return importlib.util.find_spec(f"{package}.{name}") is not None
+    except ImportError:  # ``package`` is no package
+        return False

@@ -37,6 +37,7 @@ from jaxnav.control import dwa
 from jaxnav.maps import clearance as _clearance
 from jaxnav.mission import loop
 from jaxnav.mission import spec as _spec
+from jaxnav.mission.chunks import run_chunks
 from jaxnav.types import (
     ClearanceMap,
     DWAConfig,
@@ -168,7 +169,8 @@ def simulate_missions(specs, cmap, weights, cfg, per_robot_map: bool = False):
 
     Returns:
         ``(metrics, trajectories)``: :class:`~jaxnav.mission.loop.MissionMetrics`
-        with leaves ``[W, R, ...]`` and f32[W, R, max_steps + 1, 5].
+        with leaves ``[W, R, ...]`` and f32[W, R, max_steps + 1, 6]. No replanning
+        (:func:`simulate_flat` serves it between chunks).
     """
     one = functools.partial(_mission_one, cfg=cfg)
     map_axis = 0 if per_robot_map else None
@@ -197,11 +199,15 @@ def _advance_flat(carry, specs, cmap, weights, cfg, n_steps, per_robot_map):
     return jax.vmap(one, in_axes=(0, 0, map_axis, 0))(carry, specs, cmap, weights)
 
 
-def simulate_flat(specs, cmap, weights, cfg, per_robot_map=False, chunk=100):
+def simulate_flat(
+    specs, cmap, weights, cfg, per_robot_map=False, chunk=100, replanner=None
+):
     """A flat batch of ``B`` missions, stopped early once all are done.
 
     The scan runs in chunks of ``chunk`` steps (one compile per ``(cfg, chunk)`` and
     batch shape) and stops after the first chunk in which every mission is done.
+    Between chunks, ``replanner`` serves the missions that ask for a new plan (on
+    the host, for those missions only; the batch stays one compiled call per chunk).
 
     Args:
         specs: :class:`~jaxnav.mission.spec.MissionSpec`, leading ``B``.
@@ -210,33 +216,36 @@ def simulate_flat(specs, cmap, weights, cfg, per_robot_map=False, chunk=100):
         weights: :class:`Weights`, leaves f32[B].
         cfg: static :class:`~jaxnav.mission.spec.MissionConfig`.
         per_robot_map: whether ``cmap`` has a leading ``B`` axis.
-        chunk: steps per compiled call.
+        chunk: steps per compiled call (replanning happens between them).
+        replanner: ``replanner(carry, specs) -> (carry, specs)`` on writable NumPy
+            copies (:class:`jaxnav.mission.replan.Replanner`), or ``None``: missions
+            that ask for a new plan go on with the old one.
 
     Returns:
         ``(metrics, trajectories, steps_run)``: NumPy
         :class:`~jaxnav.mission.loop.MissionMetrics` with leaves ``[B, ...]``,
-        f32[B, max_steps + 1, 5] and the number of scan steps actually executed.
+        f32[B, max_steps + 1, 6] (:data:`~jaxnav.mission.loop.TRAJECTORY_COLUMNS`)
+        and the number of scan steps actually executed.
     """
     carry = _init_flat(specs, cmap, per_robot_map)
-    rows = [np.concatenate([carry.state.pose, carry.state.vel], axis=-1)[:, None]]
-    steps_run = 0
-    while steps_run < cfg.max_steps:
-        carry, part = _advance_flat(
-            carry, specs, cmap, weights, cfg, chunk, per_robot_map
-        )
-        steps_run += chunk
-        rows.append(np.asarray(part))
-        if bool(np.all(np.asarray(carry.done))):
-            break
+    first = np.asarray(loop.trajectory_row(carry))[:, None]
+
+    def advance(c, sp):
+        return _advance_flat(c, sp, cmap, weights, cfg, chunk, per_robot_map)
+
+    carry, rows, steps_run = run_chunks(
+        advance, carry, specs, cfg.max_steps, chunk, replanner
+    )
+    rows = [first, *rows]
     traj = np.concatenate(rows, axis=1)[:, : cfg.max_steps + 1]
     if traj.shape[1] < cfg.max_steps + 1:  # stopped early: repeat the final rows
         tail = np.repeat(traj[:, -1:], cfg.max_steps + 1 - traj.shape[1], axis=1)
         traj = np.concatenate([traj, tail], axis=1)
     met = jax.tree.map(np.asarray, loop.metrics(carry, cfg))
-    return met, traj, min(steps_run, cfg.max_steps)
+    return met, traj, steps_run
 
 
-def simulate_list(specs, cmaps, weights, cfg, chunk=100, shape=None):
+def simulate_list(specs, cmaps, weights, cfg, chunk=100, shape=None, replanner=None):
     """:func:`simulate_flat` of missions given as lists, each with its own map and
     weight setting.
 
@@ -248,6 +257,7 @@ def simulate_list(specs, cmaps, weights, cfg, chunk=100, shape=None):
         cfg: static :class:`~jaxnav.mission.spec.MissionConfig`.
         chunk: scan steps per compiled call.
         shape: ``(rows, cols)`` of the stacked fields.
+        replanner: as for :func:`simulate_flat`.
 
     Returns:
         As :func:`simulate_flat`.
@@ -259,6 +269,7 @@ def simulate_list(specs, cmaps, weights, cfg, chunk=100, shape=None):
         cfg,
         per_robot_map=True,
         chunk=chunk,
+        replanner=replanner,
     )
 
 

@@ -1,4 +1,5 @@
-"""Named parameter presets: ``preset("paper") -> (robot, weights, cfg)``.
+"""Named parameter presets: ``preset(name) -> (robot, weights, cfg)`` for
+``"paper"`` and ``"jackal"``.
 
 The ``paper`` preset takes the values the paper gives (section IV): linear velocity
 resolution 0.02 m/s, angular 0.5 deg/s, predict time 3 s, safety distance 0.2 m,
@@ -18,9 +19,24 @@ The paper leaves these open; the values chosen here are:
   closer than the safety distance, at most ``L = v_max T = 3 m``) stops growing at
   2 m (how 1, 2 and 3 m compare: docs/notes.md).
 
-:data:`PAPER_ROBOT` and :data:`PAPER_WEIGHTS` hold the values as Python floats (the
-one source of the paper's numbers); the functions return them as NumPy float32
-leaves, which compiled functions take without recompiling. NumPy only (no jax).
+The ``jackal`` preset is the robot of the BARN benchmark (a Clearpath Jackal; see
+``../shared/data/barn/README.md`` and :mod:`jaxnav.maps.barn`) with move_base-like
+limits, as issue 9's protocol fixes them: v in [0, 0.5] m/s and |w| <= 1.57 rad/s
+(BARN's DWA baseline: ``max_vel_x 0.5``, ``max_vel_theta 1.57``), accelerations
+2.0 m/s^2 and 3.14 rad/s^2 (the issue's values: BARN's baseline lets move_base
+command 10 m/s^2 and 20 rad/s^2, which the real robot does not follow), braking
+equal to them, a disc of radius 0.2 m (between the footprint's inscribed 0.165 m
+and circumscribed 0.27 m) plus a 0.1 m safety distance (BARN's footprint padding).
+Its window sampling: dt 0.1 s (the baseline's controller runs at 20 Hz; 10 Hz here,
+as for the paper robot), predict time 2 s (``sim_time 2.0``), 5 x 21 samples of the
+0.4 m/s x 0.63 rad/s window (0.1 m/s and 0.031 rad/s apart; the baseline samples 6
+x 20 of its whole velocity range). ``clearance_cap`` is the look-ahead
+``v_max T = 1 m``. It uses the paper's weights.
+
+:data:`PAPER_ROBOT`, :data:`PAPER_WEIGHTS` and :data:`JACKAL_ROBOT` hold the values
+as Python floats (the one source of these numbers); the functions return them as
+NumPy float32 leaves, which compiled functions take without recompiling. NumPy only
+(no jax).
 """
 
 from __future__ import annotations
@@ -33,10 +49,13 @@ __all__ = [
     "PAPER_OBSTACLE_RADIUS",
     "PAPER_ROBOT",
     "PAPER_WEIGHTS",
+    "JACKAL_ROBOT",
     "config_from_resolutions",
     "paper_robot",
     "paper_weights",
     "paper_config",
+    "jackal_robot",
+    "jackal_config",
     "PRESETS",
     "preset",
 ]
@@ -56,6 +75,18 @@ PAPER_ROBOT = RobotParams(
 )
 # alpha, beta, gamma (paper) and phi (chosen here)
 PAPER_WEIGHTS = Weights(heading=0.4, velocity=0.1, clearance=0.5, smooth=0.2)
+JACKAL_ROBOT = RobotParams(
+    v_min=0.0,
+    v_max=0.5,
+    w_max=1.57,
+    acc_v=2.0,
+    acc_w=3.14,
+    brake_v=2.0,
+    brake_w=3.14,
+    radius=0.2,
+    safety=0.1,
+    clearance_cap=1.0,
+)
 
 
 def _count(width: float, resolution: float) -> int:
@@ -126,11 +157,26 @@ def paper_config() -> DWAConfig:
     )
 
 
-PRESETS = {"paper": (paper_robot, paper_weights, paper_config)}
+def jackal_robot() -> RobotParams:
+    """:data:`JACKAL_ROBOT` as float32 leaves."""
+    return float32_leaves(JACKAL_ROBOT)
+
+
+def jackal_config() -> DWAConfig:
+    """dt 0.1 s, predict time 2 s, 5 x 21 = 105 samples, 4 dynamic obstacle slots
+    (module docstring)."""
+    return DWAConfig(dt=0.1, predict_time=2.0, n_v=5, n_w=21, max_obstacles=4)
+
+
+PRESETS = {
+    "paper": (paper_robot, paper_weights, paper_config),
+    "jackal": (jackal_robot, paper_weights, jackal_config),
+}
 
 
 def preset(name: str) -> tuple[RobotParams, Weights, DWAConfig]:
-    """``(robot, weights, cfg)`` of a named preset (``"paper"``)."""
+    """``(robot, weights, cfg)`` of a named preset (:data:`PRESETS`: ``"paper"``,
+    ``"jackal"``)."""
     if name not in PRESETS:
         raise ValueError(f"presets: unknown preset {name!r}; known: {sorted(PRESETS)}")
     make_robot, make_weights, make_cfg = PRESETS[name]

@@ -28,8 +28,14 @@ __all__ = [
     "Obstacles",
     "ClearanceMap",
     "KeyNodes",
+    "Route",
     "DWAConfig",
+    "NORMALIZATIONS",
+    "ADMISSIBILITY",
 ]
+
+NORMALIZATIONS = ("sum", "minmax", "fixed")  # DWAConfig.normalize
+ADMISSIBILITY = ("horizon", "braking")  # DWAConfig.admissibility
 
 
 class RobotParams(NamedTuple):
@@ -100,6 +106,15 @@ class KeyNodes(NamedTuple):
     n_valid: Array  # [] int32, >= 1
 
 
+class Route(NamedTuple):
+    """The dense global route, resampled at a fixed spacing and padded to a fixed
+    count (padding repeats the last point, the goal)."""
+
+    xy: Array  # [max_points, 2] float32 [m]
+    s: Array  # [max_points] float32 arc length from the first point [m]
+    n_valid: Array  # [] int32, >= 1
+
+
 def float32_leaves(params: _Leaves) -> _Leaves:
     """The same NamedTuple (e.g. :class:`RobotParams` of floats) with every leaf a
     NumPy float32 scalar."""
@@ -112,7 +127,9 @@ class DWAConfig:
 
     The velocity samples are ``n_v x n_w`` points of a ``linspace`` over the dynamic
     window (eq. 4) clipped to the velocity space (eq. 3); samples outside the limits
-    are masked, never dropped.
+    are masked, never dropped. The last three fields choose among readings of the
+    evaluation the paper leaves open (:mod:`jaxnav.control.dwa`; the defaults are
+    the reading of jaxnav 0.1, measured against the others in the README).
     """
 
     dt: float = 0.1  # [s] control period and rollout step
@@ -120,7 +137,13 @@ class DWAConfig:
     n_v: int = 3  # linear velocity samples
     n_w: int = 21  # angular velocity samples
     max_obstacles: int = 4  # dynamic obstacle slots
-    normalize: str = "sum"  # "sum" (Fox et al.) or "minmax"
+    normalize: str = "sum"  # NORMALIZATIONS: "sum" (Fox et al.), "minmax", "fixed"
+    # ADMISSIBILITY: "horizon" (the braking test of eq. 5 and gap >= safety over
+    # the whole horizon) or "braking" (eq. 5 only, as Fox et al.)
+    admissibility: str = "horizon"
+    dist_turn: float = 0.0  # [rad] Dist counts the free arc up to this turn (0: all)
+    # inside the safety buffer, admit what comes no closer (False: nothing moves)
+    escape_buffer: bool = False
 
     @property
     def horizon(self) -> int:
@@ -142,7 +165,17 @@ class DWAConfig:
                 f"DWAConfig: n_v, n_w, max_obstacles must be >= 1, got "
                 f"{self.n_v}, {self.n_w}, {self.max_obstacles}"
             )
-        if self.normalize not in ("sum", "minmax"):
+        if self.normalize not in NORMALIZATIONS:
             raise ValueError(
-                f"DWAConfig.normalize must be 'sum' or 'minmax', got {self.normalize!r}"
+                f"DWAConfig.normalize must be one of {NORMALIZATIONS}, got "
+                f"{self.normalize!r}"
+            )
+        if self.admissibility not in ADMISSIBILITY:
+            raise ValueError(
+                f"DWAConfig.admissibility must be one of {ADMISSIBILITY}, got "
+                f"{self.admissibility!r}"
+            )
+        if not (0.0 <= self.dist_turn < 1e3):
+            raise ValueError(
+                f"DWAConfig.dist_turn must be in [0, 1000) rad, got {self.dist_turn!r}"
             )

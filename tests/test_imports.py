@@ -110,7 +110,7 @@ def test_import_scan_follows_jaxnav_modules_and_packages():
     closure = _closure("planning.astar")
     assert {"planning", "maps.grid", "planning.keynodes", ""} <= set(closure)
     assert closure["maps.grid"] >= {"numpy", "scipy"}
-    assert "jax" in _closure("mission.spec")["mission.spec"]  # the scan sees jax
+    assert "jax" in _closure("mission.loop")["mission.loop"]  # the scan sees jax
 
 
 def _run(code: str) -> None:

@@ -40,6 +40,7 @@ __all__ = [
     "clearance_term",
     "smooth_term",
     "raw_terms",
+    "term_scale",
     "normalize",
     "weighted_sum",
 ]
@@ -135,13 +136,23 @@ def raw_terms(
     )
 
 
-def normalize(raw, admissible, mode: str = "sum"):
+def term_scale(robot: RobotParams):
+    """f32[4]: the largest value of each raw term (Head 1, Vel ``v_max``, Dist
+    ``clearance_cap``, Head_smooth 1), the divisors of ``"fixed"`` normalisation."""
+    one = jnp.ones((), jnp.float32)
+    return jnp.stack([one, robot.v_max * one, robot.clearance_cap * one, one])
+
+
+def normalize(raw, admissible, mode: str = "sum", scale=None):
     """Normalise each term over the admissible samples.
 
     Args:
         raw: f32[N, K] raw terms.
         admissible: bool[N].
-        mode: ``"sum"`` (divide by the admissible sum) or ``"minmax"``.
+        mode: ``"sum"`` (divide by the admissible sum), ``"minmax"`` (map the
+            admissible range to [0, 1]) or ``"fixed"`` (divide by ``scale``: a
+            weight then means the same whatever the samples are).
+        scale: f32[K] for ``"fixed"`` (:func:`term_scale`).
 
     Returns:
         f32[N, K]; 0 for inadmissible samples and for terms whose admissible sum
@@ -160,7 +171,11 @@ def normalize(raw, admissible, mode: str = "sum"):
         ok = span > 0.0
         out = (raw - lo) / jnp.where(ok, span, 1.0)
         return jnp.where(adm & ok, out, 0.0)
-    raise ValueError(f"costs.normalize: mode must be 'sum' or 'minmax', got {mode!r}")
+    if mode == "fixed":
+        return jnp.where(adm, raw / scale[None, :], 0.0)
+    raise ValueError(
+        f"costs.normalize: mode must be 'sum', 'minmax' or 'fixed', got {mode!r}"
+    )
 
 
 def weighted_sum(terms, weights: Weights):

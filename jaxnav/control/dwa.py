@@ -32,6 +32,7 @@ __all__ = [
     "sample_controls",
     "clearance_along",
     "select_control",
+    "soft_select",
 ]
 
 Array = Any
@@ -260,13 +261,17 @@ def select_control(
          ``T``), else 0. Arcs that miss an obstacle score ``L`` and arcs into it the
          free distance, whatever the speed.
     4. Admissibility (eq. 5): a sample is admissible iff it is inside the window and
-       the limits, its horizon gap is ``>= robot.safety`` (it never comes within
-       ``radius + safety`` of an obstacle before ``T``), and ``v^2 <= 2 d brake_v``,
-       ``w^2 <= 2 d brake_w`` with ``d = arc_dist``.
+       the limits and ``v^2 <= 2 d brake_v``, ``w^2 <= 2 d brake_w`` with
+       ``d = arc_dist`` (it can stop before it comes within ``radius + safety`` of
+       an obstacle); with ``cfg.admissibility == "horizon"`` its horizon gap must
+       also be ``>= robot.safety`` (it never comes that close before ``T`` either).
     5. :mod:`jaxnav.control.costs`: the four terms, normalised over the admissible
-       samples, and ``E``. Head uses the pose at ``t = T``, Dist
-       ``min(arc_dist, clearance_cap)``, Head_smooth the minimum distance to the
-       target over the horizon points and the end pose. The admissible sample with
+       samples (``cfg.normalize``), and ``E``. Head uses the pose at ``t = T``, Dist
+       ``min(arc_dist, clearance_cap)`` (and, with ``cfg.dist_turn > 0``, at most
+       the arc length of a turn by ``dist_turn``, ``dist_turn v / |w|``: a tight
+       curl into free space then no longer outscores heading for the target),
+       Head_smooth the minimum distance to the target over the horizon points and
+       the end pose. The admissible sample with
        the largest ``E`` wins (the first index on ties); with none admissible the
        command is :func:`jaxnav.control.dynamics.braking_command`.
 
@@ -289,6 +294,15 @@ def select_control(
     look_ahead = robot.v_max * t_end  # L [m]
     ds = look_ahead / n_points
     off = arc_offsets(state, vels, ds, n_points)
+    if cfg.escape_buffer:
+        # already inside the safety buffer (a disc popped up within the braking
+        # distance): admit what comes no closer than now, so the robot can turn and
+        # move away instead of freezing (every arc would fail at its first point)
+        x0, y0 = state.pose[0], state.pose[1]
+        now = jnp.minimum(bilinear(cmap, x0, y0), _disc_gap(x0, y0, 0.0, obstacles))
+        robot = robot._replace(
+            safety=jnp.minimum(robot.safety, now - robot.radius - 1e-3)
+        )
     gap_h, d2_h, first = _arc_minima(
         state, vels, off, target, cmap, obstacles, robot, cfg
     )
@@ -302,14 +316,19 @@ def select_control(
     arc_dist = jnp.minimum((first - 1.0) * ds, look_ahead)
     admissible = (
         valid
-        & (gap >= robot.safety)
         & (vels[:, 0] * vels[:, 0] <= 2.0 * arc_dist * robot.brake_v)
         & (vels[:, 1] * vels[:, 1] <= 2.0 * arc_dist * robot.brake_w)
     )
+    if cfg.admissibility == "horizon":
+        admissible = admissible & (gap >= robot.safety)
+    dist = arc_dist
+    if cfg.dist_turn > 0:  # the free arc up to a turn of dist_turn only
+        turn = jnp.abs(vels[:, 0]) / jnp.maximum(jnp.abs(vels[:, 1]), 1e-6)
+        dist = jnp.minimum(arc_dist, cfg.dist_turn * turn)
     raw = costs.raw_terms(
-        x_end, y_end, cos_end, sin_end, vels, arc_dist, d_min, target, robot
+        x_end, y_end, cos_end, sin_end, vels, dist, d_min, target, robot
     )
-    terms = costs.normalize(raw, admissible, cfg.normalize)
+    terms = costs.normalize(raw, admissible, cfg.normalize, costs.term_scale(robot))
     score = jnp.where(admissible, costs.weighted_sum(terms, weights), _NEG)
     best = jnp.argmax(score).astype(jnp.int32)
     any_admissible = jnp.any(admissible)
@@ -328,3 +347,31 @@ def select_control(
         arc_dist=arc_dist,
     )
     return vel, info
+
+
+def soft_select(info: DWAInfo, vel, temperature):
+    """The differentiable stand-in of the DWA's choice: the softmax expectation of
+    the admissible samples, ``sum_i p_i [v_i, w_i]`` with
+    ``p = softmax((E - mean E) / (temperature std E))`` over them (``vel``, the
+    DWA's braking command, when none is admissible). The temperature is in units of
+    the admissible scores' standard deviation, so, like the argmax, it ignores the
+    weights' overall scale; as it goes to 0 the command becomes the DWA's choice.
+
+    Args:
+        info: :func:`select_control`'s :class:`DWAInfo`.
+        vel: f32[2] :func:`select_control`'s command.
+        temperature: f32[] > 0.
+
+    Returns:
+        f32[2], inside the dynamic window (a convex combination of samples).
+    """
+    adm = info.admissible
+    # inadmissible scores are -1e30: replaced before any arithmetic, as where's
+    # other branch still enters the gradient
+    n = jnp.maximum(jnp.sum(adm), 1)
+    mean = jnp.sum(jnp.where(adm, info.score, 0.0)) / n
+    centred = jnp.where(adm, info.score - mean, 0.0)
+    scale = temperature * jnp.sqrt(jnp.sum(centred * centred) / n + 1e-24)
+    logits = jnp.where(adm, centred / scale, -1e30)
+    p = jax.nn.softmax(logits)
+    return jnp.where(info.any_admissible, p @ info.vels, vel)

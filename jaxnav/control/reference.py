@@ -124,13 +124,15 @@ class _Scene:
         return out
 
 
-def _normalize(raw, adm, mode):
+def _normalize(raw, adm, mode, scale):
     out = np.zeros_like(raw)
     if not adm.any():
         return out
     for i in range(raw.shape[1]):
         col = raw[adm, i]
-        if mode == "sum":
+        if mode == "fixed":
+            out[adm, i] = col / scale[i]
+        elif mode == "sum":
             total = col.sum()
             if total != 0:
                 out[adm, i] = col / total
@@ -182,10 +184,12 @@ def select_control(state, target, obstacles, cmap, weights, robot, cfg):
         dists[i] = dist
         adm[i] = (
             window_ok
-            and gap >= safety
+            and (gap >= safety or cfg.admissibility == "braking")
             and v * v <= 2 * dist * _f(robot.brake_v)
             and w * w <= 2 * dist * _f(robot.brake_w)
         )
+        if cfg.dist_turn > 0:  # Dist ends after a turn of dist_turn
+            dist = min(dist, cfg.dist_turn * abs(v) / max(abs(w), 1e-6))
         angle = math.atan2(ty - fy, tx - fx) - fth
         angle = math.atan2(math.sin(angle), math.cos(angle))
         if fx == tx and fy == ty:
@@ -196,7 +200,8 @@ def select_control(state, target, obstacles, cmap, weights, robot, cfg):
             min(dist, _f(robot.clearance_cap)),
             1.0 / (1.0 + d_min),
         ]
-    terms = _normalize(raw, adm, cfg.normalize)
+    cap = _f(robot.clearance_cap)
+    terms = _normalize(raw, adm, cfg.normalize, (1.0, v_max, cap, 1.0))
     wts = np.array([_f(weights.heading), _f(weights.velocity)])
     wts = np.concatenate([wts, [_f(weights.clearance), _f(weights.smooth)]])
     score = np.where(adm, terms @ wts, -np.inf)

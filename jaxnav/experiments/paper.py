@@ -27,10 +27,11 @@ import numpy as np
 from tqdm import tqdm
 
 from jaxnav.experiments import records
-from jaxnav.experiments.random_suite import DENSITY, random_study
+from jaxnav.experiments.random_suite import CONFIGS, DENSITY, random_study
 from jaxnav.experiments.scenario import load_scenario
 from jaxnav.experiments.tables import to_csv, to_markdown
 from jaxnav.maps.builtin import builtin_map, paper_problems
+from jaxnav.mission.planner import Planner
 from jaxnav.mission.result import simulate
 from jaxnav.mission.spec import MissionConfig
 from jaxnav.planning import astar
@@ -45,6 +46,7 @@ __all__ = ["reproduce", "astar_tables", "figure_runs", "report"]
 _FIGURE_FILES = ("fig7.png", "fig8.png", "fig9.png", "fig10.png", "fig10.gif")
 _FIGURE_COLUMNS = (
     "reason",
+    "failure",
     "time_s",
     "path_length",
     "min_clearance",
@@ -86,14 +88,28 @@ def astar_tables(repeats: int = 20) -> list[dict]:
     return rows
 
 
+def _planner_record(config: str) -> dict:
+    return (Planner.paper() if config == "paper" else Planner()).to_dict()
+
+
+def _paper(scenario):
+    """The scenario with every aid off: the paper's method as written."""
+    return replace(scenario, planner=Planner.paper(scenario.planner.kind))
+
+
+_CONFIG_LABELS = ("the paper as written", "with the planning aids")
+
+
 def figure_runs(out: Path, cfg: MissionConfig, progress: bool) -> dict:
-    """Figs 7-10 and the GIF from the built-in scenarios; returns each run's
+    """Figs 7-10 and the GIF from the built-in scenarios, each run as the paper
+    wrote it (every aid off) and with the planning aids (the scenario files'
+    defaults); returns each run's
     :meth:`~jaxnav.mission.result.MissionResult.to_json` (without the trajectory)
-    and the figure-specific numbers."""
+    and the figure-specific numbers. Keys: ``fig7`` (paper) and ``fig7_aids``."""
     results = {}
     steps = tqdm(total=5, desc="figures", disable=not progress, file=sys.stderr)
     sc7 = load_scenario("fig7")
-    r7 = simulate(sc7, cfg)
+    r7, r7a = simulate(_paper(sc7), cfg), simulate(sc7, cfg)
     paths = {
         name: astar.plan_xy(sc7.grid, sc7.start[:2], sc7.goal, planner_options(name))
         for name in A_STAR_KINDS
@@ -111,21 +127,27 @@ def figure_runs(out: Path, cfg: MissionConfig, progress: bool) -> dict:
         paths=[("traditional A* path", paths["traditional"].xy, "tab:purple")],
     )
     results["fig7"] = {**r7.to_json(), "discs_on_path": blocked}
+    results["fig7_aids"] = r7a.to_json()
     steps.update(1)
     sc8 = load_scenario("fig8")
-    sc8_trad = replace(sc8, planner="none", weights=Weights(*sc8.weights[:3], 0.0))
-    r8t, r8i = simulate(sc8_trad, cfg), simulate(sc8, cfg)
+    trad = replace(
+        sc8, planner=Planner.paper("none"), weights=Weights(*sc8.weights[:3], 0.0)
+    )
+    r8t, r8i, r8a = simulate(trad, cfg), simulate(_paper(sc8), cfg), simulate(sc8, cfg)
     labels = [
         "traditional DWA (phi = 0, goal as target)",
         "improved DWA (phi > 0, improved A* key nodes)",
+        "improved DWA with the planning aids",
     ]
     plot_mission.plot_missions(
-        sc8.grid, [r8t, r8i], labels, out / "fig8.png", "Fig. 8: a wide obstacle group"
-    )
+        sc8.grid, [r8t, r8i, r8a], labels, out / "fig8.png",
+        "Fig. 8: a wide obstacle group",
+    )  # fmt: skip
     results["fig8_traditional"], results["fig8_improved"] = r8t.to_json(), r8i.to_json()
+    results["fig8_improved_aids"] = r8a.to_json()
     steps.update(1)
     sc9 = load_scenario("fig9")
-    r9 = simulate(sc9, cfg)
+    r9, r9a = simulate(_paper(sc9), cfg), simulate(sc9, cfg)
     title = "Fig. 9: improved A* polyline vs fusion trajectory"
     plot_mission.plot_curvature(sc9.grid, r9, out / "fig9.png", title)
     _, kappa = polyline_curvature(r9.plan.key_xy)
@@ -134,12 +156,15 @@ def figure_runs(out: Path, cfg: MissionConfig, progress: bool) -> dict:
         "polyline_max_vertex_curvature": float(kappa.max()),
         "polyline_turn_angles_deg": np.degrees(turn_angles(r9.plan.key_xy)).tolist(),
     }
+    results["fig9_aids"] = r9a.to_json()
     steps.update(1)
     sc10 = load_scenario("fig10")
-    r10 = simulate(sc10, cfg)
-    title = f"Fig. 10: four pop-up discs; {r10.reason}"
-    plot_mission.plot_mission(sc10.grid, r10, out / "fig10.png", title=title)
-    results["fig10"] = r10.to_json()
+    r10, r10a = simulate(_paper(sc10), cfg), simulate(sc10, cfg)
+    title = f"Fig. 10: four pop-up discs ({r10.reason} / {r10a.reason})"
+    plot_mission.plot_missions(
+        sc10.grid, [r10, r10a], list(_CONFIG_LABELS), out / "fig10.png", title
+    )
+    results["fig10"], results["fig10_aids"] = r10.to_json(), r10a.to_json()
     steps.update(1)
     plot_mission.animate_mission(sc10.grid, r10, out / "fig10.gif")
     steps.update(1)
@@ -163,19 +188,26 @@ def report(tables, figs, study, versions, settings) -> str:
         "maps are not published, see jaxnav/maps/paper_maps.toml)",
         to_markdown(tables),
         "## Figs. 7-10 (built-in scenarios jaxnav/scenarios/fig*.toml)",
+        "Each run as the paper wrote it (every aid off) and, `_aids`, with the "
+        "planning aids (configuration-space A*, route guidance, recovery, "
+        "replanning; jaxnav/mission/planner.py). The PNGs show the paper's runs "
+        "(Figs. 8 and 10 beside the aided ones).",
         to_markdown(fig_rows),
         "Fig. 7 discs within 0.7 m of each A* path (traditional, improved): "
         f"`{figs['fig7']['discs_on_path']}`. Fig. 9 improved A* turn angles [deg]: "
         f"`{turn_angles_deg}`.",
         "## Random scenarios",
         f"Inputs: `{json.dumps(info)}`. Weights (alpha, beta, gamma, phi) = "
-        f"{tuple(PAPER_WEIGHTS)}; the traditional-DWA methods use phi = 0. Time, "
-        "length, |dw| and curvature `_common` are means over the scenarios that all "
-        "three methods solved; `_success` over each method's own successes.",
+        f"{tuple(PAPER_WEIGHTS)}; the traditional-DWA methods use phi = 0. Each "
+        "method as the paper wrote it (`config = paper`) and with the planning aids "
+        "(`aids`). Time, length, |dw| and curvature `_common` are means over the "
+        "scenarios that all three methods of the configuration solved; `_success` "
+        "over each method's own successes; `main_failure` the most common failure "
+        "class.",
         to_markdown(summary),
         "`blocked_rate`: scenarios whose discs, at their spawn points, cut every route "
         "(configuration space of robot centres with gap >= safety, 0.1 m raster); "
-        "`stuck_blocked_rate`: stuck missions among them (unavoidable: there is no "
+        "`stuck_blocked_rate`: stuck missions among them (unavoidable without "
         "replanning). `collisions_at_rest`: collisions where a moving disc hit the "
         "robot while it stood (|v| < 0.05 m/s), see "
         "jaxnav/experiments/random_suite.py.",
@@ -223,10 +255,11 @@ def reproduce(
     resumed += ["tables"] * hit
     records.write_text(out / "tables.csv", to_csv(tables))
     cfg = MissionConfig(max_steps=1200, max_key_nodes=64)
+    planners = {c: _planner_record(c) for c in CONFIGS}  # a new default re-runs
     figs, hit = records.stage(
         out,
         "figures",
-        {"max_steps": cfg.max_steps},
+        {"max_steps": cfg.max_steps, "planners": planners},
         lambda: figure_runs(out, cfg, progress),
         _FIGURE_FILES,
         fresh,
@@ -239,6 +272,7 @@ def reproduce(
         "max_steps": steps,
         "density": DENSITY,
         "placement": "passable",
+        "planners": planners,
     }
     study, hit = records.stage(
         out, "random", key, lambda: random_study(n, 0, steps, progress), fresh=fresh

@@ -28,8 +28,12 @@ i.e. hit by a moving disc it could not escape at 0.2 m/s^2.
 
 The study (:func:`random_study`): three methods on the same scenarios, traditional
 A* + traditional DWA (phi = 0, the traditional path's key nodes as targets), improved
-A* + traditional DWA, and the fusion (improved A* + Head_smooth, phi > 0), all
-missions in one flat batch (:func:`jaxnav.batch.simulate_list`).
+A* + traditional DWA, and the fusion (improved A* + Head_smooth, phi > 0), each in
+two configurations (:data:`CONFIGS`): the paper as written (every aid off,
+:meth:`~jaxnav.mission.planner.Planner.paper`) and with the planning aids
+(:class:`~jaxnav.mission.planner.Planner` defaults: configuration space, guidance,
+recovery, replanning). The missions of a configuration run in one flat batch
+(:func:`jaxnav.batch.simulate_list`), replanned between chunks.
 """
 
 from __future__ import annotations
@@ -52,10 +56,12 @@ from jaxnav.experiments.tables import (
 from jaxnav.maps.clearance import bilinear, make_clearance_map
 from jaxnav.maps.grid import clearance_field
 from jaxnav.maps.random import random_map
+from jaxnav.mission.planner import Planner
+from jaxnav.mission.replan import Replanner
 from jaxnav.mission.spec import MissionConfig, make_params, make_spec
 from jaxnav.planning.geometry import arc_lengths
 from jaxnav.planning.route import global_plan
-from jaxnav.presets import PAPER_ROBOT, PAPER_WEIGHTS, paper_robot
+from jaxnav.presets import PAPER_ROBOT, PAPER_WEIGHTS, paper_config, paper_robot
 from jaxnav.types import Weights
 
 __all__ = [
@@ -63,6 +69,7 @@ __all__ = [
     "TRIGGER",
     "DENSITY",
     "METHODS",
+    "CONFIGS",
     "study_scenario",
     "study_scenarios",
     "blocked",
@@ -79,6 +86,7 @@ METHODS = (
     "fusion (improved A* + Head_smooth)",
 )
 _METHOD_SETUP = (("traditional", 0.0), ("improved", 0.0), ("improved", 1.0))
+CONFIGS = ("paper", "aids")  # every aid off (the paper as written); the defaults
 _RASTER = 0.1  # [m] raster of the configuration-space checks
 _MISSION_FIELDS = (
     "reason",
@@ -89,6 +97,8 @@ _MISSION_FIELDS = (
     "mean_abs_curvature",
     "min_clearance",
     "turns",
+    "failure",
+    "n_replans",
 )
 
 
@@ -162,7 +172,7 @@ def study_scenario(
         return None
     start = (s[1] + 0.5, s[0] + 0.5, rng.uniform(-np.pi, np.pi))
     goal = (g[1] + 0.5, g[0] + 0.5)
-    _, plan = global_plan(grid, start[:2], goal, "improved", robot_radius)
+    plan = global_plan(grid, start[:2], goal, "improved", robot_radius).plan
     if plan is None or not plan.success:
         return None
     path = plan.xy
@@ -248,6 +258,10 @@ def collision_kind(grid, obstacles, t_on, pose_v, t, robot_radius) -> dict:
     return {"hit": hit, "robot_at_rest": at_rest, "disc_age_s": float(age)}
 
 
+def _planner(config: str, kind: str) -> Planner:
+    return Planner.paper(kind) if config == "paper" else Planner(kind=kind)
+
+
 def random_study(
     n: int = 200,
     seed: int = 0,
@@ -255,114 +269,146 @@ def random_study(
     progress=True,
     density=None,
     placement: str = "passable",
+    configs=CONFIGS,
 ):
     """The >= 200-scenario statistics (module docstring): 30x30 maps at ``density``
     (default :data:`DENSITY`) obstacle fraction, start and goal >= 15 m apart, 4
-    discs of 0.3 m that pop up 3 m ahead of the robot, placed by ``placement``.
+    discs of 0.3 m that pop up 3 m ahead of the robot, placed by ``placement``; each
+    method in each of ``configs``.
 
     Returns:
         ``(rows, summary, info)``: one dict per mission (with ``blocked``: the discs
-        cut every route, and for collisions what was hit), one per method, and the
-        settings used.
+        cut every route at their spawn points, and for collisions what was hit), one
+        per (configuration, method), and the settings used.
     """
-    cfg = MissionConfig(max_steps=max_steps, max_key_nodes=64)
     robot = paper_robot()
-    params = make_params(max_time=max_steps * cfg.dwa.dt)
+    params = make_params(max_time=max_steps * paper_config().dt)
     a, b, c, phi = PAPER_WEIGHTS
     density = DENSITY if density is None else density
     need = float(robot.radius + robot.safety)
-    specs, cmaps, weights, meta, scenarios = [], [], [], [], {}
-    last = seed - 1
+    cases, last = [], seed - 1
     bar = tqdm(total=n, desc="random scenarios", disable=not progress, file=sys.stderr)
     for s, grid, start, goal, obs in study_scenarios(
         n, seed, density=density, placement=placement
     ):
         last = s
         cut = blocked(grid, start[:2], goal, [(o.x, o.y, o.radius) for o in obs], need)
-        scenarios[s] = (grid, obs)
-        cm = make_clearance_map(grid)
-        margin = PAPER_ROBOT.radius  # line-of-sight clearance of the key nodes
-        for method, (planner, use_phi) in zip(METHODS, _METHOD_SETUP, strict=True):
-            targets, plan = global_plan(grid, start[:2], goal, planner, margin)
-            specs.append(make_spec(start, goal, targets, obs, robot, params, cfg))
-            cmaps.append(cm)
-            weights.append(Weights(*np.float32([a, b, c, phi * use_phi])))
-            meta.append(
-                {
-                    "seed": s,
-                    "method": method,
-                    "plan_length": plan.length,
-                    "plan_turns": plan.turns,
-                    "blocked": cut,
-                }
-            )
+        cases.append((s, grid, start, goal, obs, cut, make_clearance_map(grid)))
         bar.update(1)
     bar.close()
-    t0 = time.perf_counter()
-    met, traj, steps_run = simulate_list(specs, cmaps, weights, cfg, chunk=150)
-    wall = time.perf_counter() - t0
-    rows = []
-    outcomes = metric_rows(met, _MISSION_FIELDS)
-    for k, (info, m) in enumerate(zip(meta, outcomes, strict=True)):
-        row = {**info, **m, "hit": "", "robot_at_rest": "", "disc_age_s": float("nan")}
-        if row["reason"] == "collision":
-            grid, obs = scenarios[info["seed"]]
-            st = int(met.steps[k])
-            t_hit = st * cfg.dwa.dt
-            kind = collision_kind(
-                grid, obs, met.obs_t_on[k], traj[k, st], t_hit, float(robot.radius)
-            )
-            row.update(kind)
-        rows.append(row)
+    rows, steps_run, wall = [], {}, {}
+    for config in configs:
+        base = _planner(config, "improved")
+        cfg = MissionConfig(
+            dwa=base.dwa_config(paper_config()), max_steps=max_steps, max_key_nodes=64
+        )
+        specs, cmaps, weights, grids, options, meta = [], [], [], [], [], []
+        for s, grid, start, goal, obs, cut, cm in cases:
+            for method, (kind, use_phi) in zip(METHODS, _METHOD_SETUP, strict=True):
+                planner = _planner(config, kind)
+                opts = planner.astar_options(robot)
+                plan = global_plan(grid, start[:2], goal, opts)
+                specs.append(
+                    make_spec(
+                        start,
+                        goal,
+                        plan.targets,
+                        obs,
+                        robot,
+                        params,
+                        cfg,
+                        route=plan.route,
+                        aids=planner.aids(),
+                    )  # fmt: skip
+                )
+                cmaps.append(cm)
+                grids.append(grid)
+                options.append(opts)
+                weights.append(Weights(*np.float32([a, b, c, phi * use_phi])))
+                meta.append(
+                    {
+                        "seed": s,
+                        "config": config,
+                        "method": method,
+                        "plan_length": plan.plan.length,
+                        "plan_turns": plan.plan.turns,
+                        "blocked": cut,
+                    }
+                )
+        t0 = time.perf_counter()
+        replanner = Replanner.for_batch(grids, options, cfg)
+        met, traj, steps_run[config] = simulate_list(
+            specs, cmaps, weights, cfg, chunk=50, replanner=replanner
+        )
+        wall[config] = time.perf_counter() - t0
+        outcomes = metric_rows(met, _MISSION_FIELDS)
+        by_seed = {case[0]: case for case in cases}
+        for k, (info, m) in enumerate(zip(meta, outcomes, strict=True)):
+            row = {**info, **m, "hit": "", "robot_at_rest": "",
+                   "disc_age_s": float("nan")}  # fmt: skip
+            if row["reason"] == "collision":
+                _, grid, _, _, obs, _, _ = by_seed[info["seed"]]
+                st = int(met.steps[k])
+                t_hit = st * cfg.dwa.dt
+                kind = collision_kind(
+                    grid, obs, met.obs_t_on[k], traj[k, st], t_hit, float(robot.radius)
+                )
+                row.update(kind)
+            rows.append(row)
     info = {
         "n_scenarios": n,
         "first_seed": seed,
         "seeds_tried": last - seed + 1,
         "max_steps": max_steps,
-        "dt": cfg.dwa.dt,
+        "dt": paper_config().dt,
         "weights": tuple(PAPER_WEIGHTS),
         "density": density,
         "placement": placement,
+        "configs": list(configs),
         "missions": len(rows),
         "scan_steps_run": steps_run,
         "batch_wall_s": wall,
     }
-    return rows, _summary(rows), info
+    return rows, _summary(rows, configs), info
 
 
-def _summary(rows: list[dict]) -> list[dict]:
-    """Per method: outcome rates, blocked scenarios, and means over the scenarios
-    all methods solved (``_common``) and over the method's own successes."""
-    ok_all = common_successes(rows)
+def _summary(rows: list[dict], configs=CONFIGS) -> list[dict]:
+    """Per configuration and method: outcome rates, blocked scenarios, and means
+    over the scenarios every method of that configuration solved (``_common``) and
+    over the method's own successes."""
     out = []
-    for name in METHODS:
-        rs = [r for r in rows if r["method"] == name]
-        succ = [r for r in rs if r["reason"] == "success"]
-        common = [r for r in succ if r["seed"] in ok_all]
-        n = len(rs)
-        out.append(
-            {
-                "method": name,
-                "n": n,
-                **outcome_rates([r["reason"] for r in rs]),
-                "blocked_rate": sum(r["blocked"] for r in rs) / n,
-                "stuck_blocked_rate": sum(
-                    r["reason"] == "stuck" and r["blocked"] for r in rs
-                )
-                / n,
-                "success_rate_unblocked": len([r for r in succ if not r["blocked"]])
-                / max(1, sum(not r["blocked"] for r in rs)),
-                "collisions_at_rest": sum(
-                    r["reason"] == "collision" and r["robot_at_rest"] is True
-                    for r in rs
-                ),
-                "n_common_success": len(common),
-                "time_s_common": mean_of([r["time_s"] for r in common]),
-                "path_length_common": mean_of([r["path_length"] for r in common]),
-                "mean_abs_dw_common": mean_of([r["mean_abs_dw"] for r in common]),
-                "curvature_common": mean_of([r["mean_abs_curvature"] for r in common]),
-                "time_s_success": mean_of([r["time_s"] for r in succ]),
-                "path_length_success": mean_of([r["path_length"] for r in succ]),
-            }
-        )
+    for config in configs:
+        in_config = [r for r in rows if r["config"] == config]
+        out += [_method_summary(in_config, config, name) for name in METHODS]
     return out
+
+
+def _method_summary(rows: list[dict], config: str, name: str) -> dict:
+    ok_all = common_successes(rows)
+    rs = [r for r in rows if r["method"] == name]
+    succ = [r for r in rs if r["reason"] == "success"]
+    common = [r for r in succ if r["seed"] in ok_all]
+    n = len(rs)
+    failures = [r["failure"] for r in rs if r["failure"] != "none"]
+    return {
+        "config": config,
+        "method": name,
+        "n": n,
+        **outcome_rates([r["reason"] for r in rs]),
+        "blocked_rate": sum(r["blocked"] for r in rs) / n,
+        "stuck_blocked_rate": sum(r["reason"] == "stuck" and r["blocked"] for r in rs)
+        / n,
+        "success_rate_unblocked": len([r for r in succ if not r["blocked"]])
+        / max(1, sum(not r["blocked"] for r in rs)),
+        "collisions_at_rest": sum(
+            r["reason"] == "collision" and r["robot_at_rest"] is True for r in rs
+        ),
+        "main_failure": max(set(failures), key=failures.count) if failures else "",
+        "n_common_success": len(common),
+        "time_s_common": mean_of([r["time_s"] for r in common]),
+        "path_length_common": mean_of([r["path_length"] for r in common]),
+        "mean_abs_dw_common": mean_of([r["mean_abs_dw"] for r in common]),
+        "curvature_common": mean_of([r["mean_abs_curvature"] for r in common]),
+        "time_s_success": mean_of([r["time_s"] for r in succ]),
+        "path_length_success": mean_of([r["path_length"] for r in succ]),
+    }

@@ -14,9 +14,9 @@ unknown keys are errors)::
     [start]               # x, y [m] required; theta [rad] default 0
     [goal]                # x, y [m] required
 
-    [robot]               # preset = "paper" (default) + any RobotParams field
-                          # (v_min, v_max, w_max, acc_v, acc_w, brake_v, brake_w,
-                          #  radius, safety, clearance_cap) as a number
+    [robot]               # preset = "paper" (default) or "jackal" + any
+                          # RobotParams field (v_min, v_max, w_max, acc_v, acc_w,
+                          # brake_v, brake_w, radius, safety, clearance_cap)
     [weights]             # heading, velocity, clearance, smooth; missing: preset's
 
     [planner]
@@ -27,6 +27,18 @@ unknown keys are errors)::
     max_time = 120.0      # [s] mission time limit (timeout); steps = max_time / dt
     stuck_time = 20.0     # [s] window for the "stuck" check
     stuck_progress = 0.1  # [m] least progress toward the goal over that window
+    paper = false         # true: the paper as written, every aid below off
+    # the aids (jaxnav.mission.planner.Planner; defaults: on), e.g.
+    cspace = true         # A* and line of sight in the robot disc's C-space
+    inflation = 3.0       # Nav2-style inflation cost weight (0: off); also
+                          # inflation_decay [1/m], inflation_radius [m]
+    guidance = "lookahead"   # "key" | "fallback" | "lookahead"; lookahead [m]
+    rotate = true         # rotate_angle [rad]; backup, backup_time [s];
+    wait = true           # max_wait [s]; evade; replan, replan_time [s],
+                          # replan_period [s]
+    dist_turn = 1.5708    # the DWA's readings: dist_turn [rad], admissibility
+                          # ("horizon" | "braking"), normalize ("sum" |
+                          # "minmax" | "fixed")
 
     [[obstacles]]         # dynamic discs, unknown to the global planner
     x = 7.5               # [m] position at the time it appears (required)
@@ -50,7 +62,7 @@ the key (``obstacles[2].vx``) and the value. Parsing imports no jax.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -69,6 +81,7 @@ from jaxnav.maps import grid as gridmod
 from jaxnav.maps.builtin import load_map
 from jaxnav.maps.clearance import field_shape
 from jaxnav.maps.formats import rows_to_grid
+from jaxnav.mission.planner import PLANNER_FIELDS, Planner
 from jaxnav.planning.route import PLANNER_KINDS
 from jaxnav.types import RobotParams, Weights, float32_leaves
 
@@ -82,6 +95,7 @@ __all__ = [
     "WEIGHT_FIELDS",
     "BUILTIN_SCENARIOS",
     "scenario_needs",
+    "parse_planner",
 ]
 
 ROBOT_FIELDS = RobotParams._fields
@@ -131,6 +145,9 @@ _OBSTACLE_RANGES = {
     "appear_at": Range(0.0, math.inf),  # inf: only by trigger
     "trigger": Range(0.0, math.inf, lo_open=True),  # inf: never by distance
 }
+# [planner] keys that set Planner fields ("global" sets its kind)
+_AID_KEYS = ("paper",) + tuple(f for f in PLANNER_FIELDS if f != "kind")
+_ROBOTS = {"paper": presets.PAPER_ROBOT, "jackal": presets.JACKAL_ROBOT}
 
 
 @dataclass(frozen=True)
@@ -158,7 +175,7 @@ class Scenario:
     robot_preset: str
     robot: RobotParams  # floats
     weights: Weights  # floats
-    planner: str
+    planner: Planner  # the global planner and the aids
     switch_radius: float
     goal_tolerance: float
     sensor_range: float
@@ -187,7 +204,7 @@ class Scenario:
             "robot_preset": self.robot_preset,
             "robot": dict(zip(ROBOT_FIELDS, map(float, self.robot), strict=True)),
             "weights": dict(zip(WEIGHT_FIELDS, map(float, self.weights), strict=True)),
-            "planner": self.planner,
+            "planner": self.planner.to_dict(),
             "switch_radius": self.switch_radius,
             "goal_tolerance": self.goal_tolerance,
             "sensor_range": self.sensor_range,
@@ -244,9 +261,10 @@ def parse_scenario(data: dict, source: str = "<dict>", base_dir=None) -> Scenari
     robot_t = ctx.section(data, "robot")
     ctx.table(robot_t, "robot", ("preset", *ROBOT_FIELDS))
     preset = robot_t.get("preset", "paper")
-    if preset != "paper":
-        ctx.fail("robot.preset", preset, "unknown robot preset (known: 'paper')")
-    base = presets.paper_robot()
+    if preset not in _ROBOTS:
+        known = list(_ROBOTS)
+        ctx.fail("robot.preset", preset, f"unknown robot preset (known: {known})")
+    base = _ROBOTS[preset]
     robot = RobotParams(
         *(
             ctx.number(
@@ -269,10 +287,12 @@ def parse_scenario(data: dict, source: str = "<dict>", base_dir=None) -> Scenari
     )
 
     planner_t = ctx.section(data, "planner")
-    ctx.table(planner_t, "planner", tuple(_PLANNER_DEFAULTS))
-    planner = planner_t.get("global", _PLANNER_DEFAULTS["global"])
-    if planner not in PLANNER_KINDS:
-        ctx.fail("planner.global", planner, f"must be one of {PLANNER_KINDS}")
+    ctx.table(planner_t, "planner", (*_PLANNER_DEFAULTS, *_AID_KEYS))
+    kind = planner_t.get("global", _PLANNER_DEFAULTS["global"])
+    if kind not in PLANNER_KINDS:
+        ctx.fail("planner.global", kind, f"must be one of {PLANNER_KINDS}")
+    aid_t = {k: v for k, v in planner_t.items() if k in _AID_KEYS}
+    planner = parse_planner(ctx, aid_t, "planner", kind)
     ranges = {**_PLANNER_RANGES, "max_time": _time_range(preset)}
     opts = {
         k: ctx.number(planner_t, "planner", k, d, ranges.get(k, _POSITIVE))
@@ -296,6 +316,36 @@ def parse_scenario(data: dict, source: str = "<dict>", base_dir=None) -> Scenari
         obstacles=obstacles,
         **opts,
     )
+
+
+def parse_planner(ctx: Validator, t: dict, where: str, kind: str) -> Planner:
+    """A :class:`~jaxnav.mission.planner.Planner` of ``kind`` from the aid keys in
+    ``t`` (``paper = true`` first switches every aid off; the keys then given
+    override). Errors name ``<where>.<key>`` and the value."""
+    paper = t.get("paper", False)
+    if not isinstance(paper, bool):
+        ctx.fail(f"{where}.paper", paper, "must be true or false")
+    base = Planner.paper(kind) if paper else Planner(kind=kind)
+    changes = {}
+    for key, value in t.items():
+        if key == "paper":
+            continue
+        default = getattr(base, key)
+        full = f"{where}.{key}"
+        if isinstance(default, bool):
+            if not isinstance(value, bool):
+                ctx.fail(full, value, "must be true or false")
+        elif isinstance(default, str):
+            if not isinstance(value, str):
+                ctx.fail(full, value, "must be a string")
+        else:
+            value = ctx.number(t, where, key)
+        changes[key] = value
+    try:
+        return replace(base, **changes)
+    except ValueError as exc:  # a choice or range the Planner refuses
+        key = next((k for k in changes if f"Planner.{k} " in str(exc)), "")
+        ctx.fail(f"{where}.{key}" if key else where, changes.get(key, t), str(exc))
 
 
 def scenario_needs(scenario: Scenario) -> list[memory.Need]:

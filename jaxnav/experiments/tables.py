@@ -17,7 +17,7 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 
 from jaxnav.mission.loop import MissionMetrics
-from jaxnav.mission.spec import REASONS
+from jaxnav.mission.spec import FAILURES, REASONS
 
 __all__ = [
     "OUTCOMES",
@@ -42,14 +42,17 @@ def metric_rows(metrics: MissionMetrics, fields: Sequence[str] | None = None):
             field, in the metrics' order).
 
     Returns:
-        ``B`` dicts of Python values: ``reason`` by name (:data:`REASONS`), every
-        other field as its own type (bool, int, float).
+        ``B`` dicts of Python values: ``reason`` and ``failure`` by name
+        (:data:`~jaxnav.mission.spec.REASONS`, :data:`~jaxnav.mission.spec.FAILURES`),
+        every other field as its own type (bool, int, float).
     """
     if fields is None:  # the per-mission scalars (not the per-obstacle obs_t_on)
         fields = [f for f, v in metrics._asdict().items() if np.ndim(v) == 1]
     columns = {f: np.asarray(getattr(metrics, f)).tolist() for f in fields}
     if "reason" in columns:
         columns["reason"] = [REASONS[r] for r in columns["reason"]]
+    if "failure" in columns:
+        columns["failure"] = [FAILURES[f] for f in columns["failure"]]
     n = len(columns[fields[0]])
     return [{f: columns[f][k] for f in fields} for k in range(n)]
 

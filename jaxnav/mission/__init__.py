@@ -10,7 +10,13 @@ one release (CHANGELOG.md).
 """
 
 from jaxnav._compat import moved_names
-from jaxnav.mission import loop, result, spec
-from jaxnav.planning import route as _route
 
-__getattr__ = moved_names("jaxnav.mission", (spec, loop, result, _route))
+__getattr__ = moved_names(
+    "jaxnav.mission",
+    (
+        "jaxnav.mission.spec",
+        "jaxnav.mission.loop",
+        "jaxnav.mission.result",
+        "jaxnav.planning.route",
+    ),
+)

@@ -9,18 +9,27 @@ time ``t = k dt``:
    from then on it moves at constant velocity from there.
 2. The DWA sees the active discs whose gap to the robot centre (centre distance minus
    their radius) is ``<= sensor_range``; static obstacles come from the clearance map.
-3. :func:`jaxnav.control.dwa.select_control` steers toward the current key node, and
+3. Guidance (:mod:`jaxnav.mission.aids`): the target is the current key node or, by
+   ``Aids.guidance``, the route look-ahead point.
+4. :func:`jaxnav.control.dwa.select_control` steers toward the target, unless a
+   recovery mode (rotate, back up, wait, evade a disc on a collision course)
+   commands instead, and
    :func:`jaxnav.control.dynamics.step` advances the robot by ``dt``.
-4. The robot advances to the next key node when within ``switch_radius`` of the
+5. The robot advances to the next key node when within ``switch_radius`` of the
    current one, or once it has passed it (nearer the next node than the current one
    is, with a clear straight segment to the next node); the last key node is the
    goal.
-5. Events at ``t + dt``, in this priority: ``collision`` (the robot disc overlaps the
+6. Events at ``t + dt``, in this priority: ``collision`` (the robot disc overlaps the
    static map, by the clearance lookup at its centre, or an active disc),
    ``success`` (centre within ``goal_tolerance`` of the goal), ``stuck`` (the remaining
    route, distance to the current key node plus the key-node polyline beyond it, has
    not dropped by ``stuck_progress`` within ``stuck_time``), ``timeout``
-   (``t + dt >= max_time`` or the step budget is spent).
+   (``t + dt >= max_time`` or the step budget is spent). A failure is classified
+   (:data:`~jaxnav.mission.spec.FAILURES`, :func:`_classify`).
+7. A replanning request (``carry.replan``) is raised after ``Aids.replan_time``
+   without progress, when a seen disc at rest covers the route ahead, or every
+   ``Aids.replan_period``; the host serves it between chunks
+   (:mod:`jaxnav.mission.replan`).
 
 After the first event the carry is frozen. Swept values (start, goal, key nodes,
 obstacles, robot limits, thresholds, weights, the clearance map) are pytree leaves
@@ -38,6 +47,8 @@ import jax.numpy as jnp
 
 from jaxnav.control import dwa, dynamics
 from jaxnav.control.clearance import lookup_clearance
+from jaxnav.mission import aids as help_
+from jaxnav.mission.aids import BACKUP, DRIVE, EVADE, ROTATE, WAIT
 from jaxnav.mission.spec import (
     NEVER,
     DynamicObstacles,
@@ -47,9 +58,11 @@ from jaxnav.mission.spec import (
 from jaxnav.types import ClearanceMap, KeyNodes, Obstacles, State, Weights
 
 __all__ = [
+    "TRAJECTORY_COLUMNS",
     "MissionCarry",
     "MissionMetrics",
     "init_carry",
+    "trajectory_row",
     "advance",
     "metrics",
     "mission",
@@ -58,6 +71,12 @@ __all__ = [
 
 Array = Any
 SUCCESS, COLLISION, STUCK, TIMEOUT, RUNNING = range(5)
+# FAILURES
+F_NONE, F_STALLED, F_OPEN, F_OSCILLATING, F_BLOCKED, F_HIT_STATIC = range(6)
+F_HIT_DYNAMIC, F_TIMEOUT = 6, 7
+TRAJECTORY_COLUMNS = ("x", "y", "theta", "v", "w", "mode")  # mode: aids.MODES
+_NEAR_OBSTACLE = 0.25  # [m] gap beyond the safety distance that is "at an obstacle"
+_OSCILLATIONS = 4  # turn reversals without progress: oscillating
 _FAR = 1e6  # [m] gap to an inactive obstacle
 _LOS_SAMPLES = 16  # clearance lookups of the key-node skip test
 
@@ -81,6 +100,18 @@ class MissionCarry(NamedTuple):
     turns: Array  # int32
     min_clearance: Array  # [m] robot disc to the nearest obstacle; < 0: overlap
     n_braking: Array  # int32 steps with no admissible sample
+    obs_seen: Array  # bool[n] ever visible to the DWA
+    route_idx: Array  # int32 nearest route point (never decreases)
+    mode: Array  # int32 index into aids.MODES
+    mode_steps: Array  # int32 steps in the current mode
+    n_recover: Array  # int32[4] rotate, back-up, wait, evade entries
+    replan: Array  # bool: the host should replan before the next chunk
+    last_replan: Array  # int32 step of the last replanning request
+    n_replans: Array  # int32 replans the host made
+    n_lookahead: Array  # int32 steps steered by the route look-ahead point
+    win_length: Array  # [m] path length since the last progress
+    win_reversals: Array  # int32 turn reversals since the last progress
+    failure: Array  # int32 index into FAILURES
 
 
 class MissionMetrics(NamedTuple):
@@ -100,6 +131,13 @@ class MissionMetrics(NamedTuple):
     key_idx: Array  # int32 key node reached
     n_braking: Array  # int32
     obs_t_on: Array  # f32[n] activation times [s] (NEVER: never active)
+    failure: Array  # int32 index into FAILURES
+    n_rotate: Array  # int32 rotate-in-place recoveries
+    n_backup: Array  # int32 back-up recoveries
+    n_wait: Array  # int32 waits for a crossing disc
+    n_evade: Array  # int32 steps aside from a disc on a collision course
+    n_replans: Array  # int32
+    n_lookahead: Array  # int32 steps steered by the route look-ahead point
 
 
 def _remaining_table(keys: KeyNodes):
@@ -172,12 +210,58 @@ def init_carry(spec: MissionSpec, cmap: ClearanceMap) -> MissionCarry:
         turns=jnp.zeros((), i32),
         min_clearance=gap0.astype(f32),
         n_braking=jnp.zeros((), i32),
+        obs_seen=jnp.zeros((n,), bool),
+        route_idx=jnp.zeros((), i32),
+        mode=jnp.full((), DRIVE, i32),
+        mode_steps=jnp.zeros((), i32),
+        n_recover=jnp.zeros((4,), i32),
+        replan=jnp.zeros((), bool),
+        last_replan=jnp.zeros((), i32),
+        n_replans=jnp.zeros((), i32),
+        n_lookahead=jnp.zeros((), i32),
+        win_length=jnp.zeros((), f32),
+        win_reversals=jnp.zeros((), i32),
+        failure=jnp.full((), F_NONE, i32),
     )
+
+
+def _heading_error(state: State, target):
+    """[rad] from the heading to the direction of ``target`` (0 on top of it)."""
+    d = target - state.pose[:2]
+    ahead = jnp.stack([jnp.cos(state.pose[2]), jnp.sin(state.pose[2])])
+    d = jnp.where(jnp.sum(d * d) > 1e-4, d, ahead)
+    return dynamics.wrap_angle(jnp.arctan2(d[1], d[0]) - state.pose[2])
+
+
+def _mode(c: MissionCarry, aids, info, err, stalled, wait, evading, robot, dt):
+    """The recovery mode of this step (leave the current one, enter a new one)."""
+    in_mode = c.mode_steps.astype(jnp.float32) * dt
+    mode = jnp.where(c.mode == EVADE, DRIVE, c.mode)  # evading is decided anew
+    done = (
+        ((mode == ROTATE) & (jnp.abs(err) < 0.25 * aids.rotate_angle))
+        | ((mode == BACKUP) & (in_mode >= aids.backup_time))
+        | ((mode == WAIT) & (~wait | (in_mode >= aids.max_wait)))
+    )
+    mode = jnp.where(done, DRIVE, mode)
+    driving = (mode == DRIVE) & ~done
+    no_forward = ~jnp.any(info.admissible & (info.vels[:, 0] > 1e-3))
+    go_wait = driving & aids.wait & wait
+    go_back = (
+        driving & aids.backup & stalled & no_forward & (robot.v_min < 0.0)
+    ) & ~go_wait
+    go_rotate = (driving & aids.rotate & (jnp.abs(err) > aids.rotate_angle)) & ~(
+        go_wait | go_back
+    )
+    mode = jnp.select([go_wait, go_back, go_rotate], [WAIT, BACKUP, ROTATE], mode)
+    return jnp.where(evading & (mode != BACKUP), EVADE, mode)
 
 
 def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg):
     dt = cfg.dwa.dt
-    obs, prm, robot, keys = spec.obstacles, spec.params, spec.robot, spec.keys
+    obs, prm, robot, keys, aids = (
+        spec.obstacles, spec.params, spec.robot, spec.keys, spec.aids
+    )  # fmt: skip
+    need = robot.radius + robot.safety
     t = c.steps.astype(jnp.float32) * dt
     pos = c.state.pose[:2]
     # 1. activation (by time or by the robot's distance to the spawn point)
@@ -189,21 +273,55 @@ def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg):
     # 2. what the DWA sees
     gap_c = jnp.sqrt(jnp.sum((xy_now - pos[None, :]) ** 2, axis=1)) - obs.radius
     visible = on & (gap_c <= prm.sensor_range)
+    vel_now = jnp.where(on[:, None], obs.vel, 0.0)
     seen = Obstacles(
         xy=jnp.where(on[:, None], xy_now, obs.xy),
-        vel=jnp.where(on[:, None], obs.vel, 0.0),
+        vel=vel_now,
         radius=obs.radius,
         active=visible,
     )
-    # 3. control and motion
-    target = keys.xy[c.key_idx]
+    # 3. guidance: the key node, or the route look-ahead point (what the robot
+    # stands in cannot block its view: clearance below its own counts as clear)
+    sight = jnp.minimum(need, lookup_clearance(cmap, pos) - 0.02)
+    key_xy = keys.xy[c.key_idx]
+    key_clear = help_.segment_clear(
+        cmap, pos, key_xy, sight, seen.xy, obs.radius, visible
+    )
+    reach = aids.lookahead + jnp.abs(c.state.vel[0]) * aids.lookahead_time
+    route_idx, look_xy, _ = help_.route_target(
+        pos, c.route_idx, spec.route, cmap, sight, seen.xy, obs.radius, visible, reach
+    )
+    use_look = (aids.guidance == 2) | ((aids.guidance == 1) & ~key_clear)
+    target = jnp.where(use_look, look_xy, key_xy)
+    threat = help_.threats(pos, seen.xy, vel_now, obs.radius, visible, need)
+    evading = aids.evade & jnp.any(threat)
+    # 4. control: the DWA, or the command of a recovery mode
     vel, info = dwa.select_control(c.state, target, seen, cmap, weights, robot, cfg.dwa)
+    if cfg.soft:
+        vel = dwa.soft_select(info, vel, prm.temperature)
+    err = _heading_error(c.state, target)
+    stalled = (c.steps - c.last_progress).astype(jnp.float32) * dt >= aids.replan_time
+    wait = help_.wait_needed(pos, target, seen.xy, vel_now, obs.radius, visible, need)
+    mode = _mode(c, aids, info, err, stalled, wait, evading, robot, dt)
+    braking = dynamics.braking_command(c.state, robot, cfg.dwa)
+    rec_vel, rec_ok = help_.recovery_command(mode, info, err, robot.w_max, braking)
+    flee = help_.flee_command(
+        c.state, info, cmap, seen.xy, vel_now, obs.radius, threat
+    )
+    rec_vel = jnp.where(mode == EVADE, flee, rec_vel)
+    mode = jnp.where(rec_ok | (mode == EVADE), mode, DRIVE)
+    vel = jnp.where(mode == DRIVE, vel, rec_vel)
+    entered = mode != c.mode
     new = dynamics.step(c.state, vel, dt)
     new_pos = new.pose[:2]
-    # 4. key-node switching
+    # 5. key-node switching
     key_idx = _switch(new_pos, c.key_idx, keys, cmap, robot, prm.switch_radius)
-    # 5. events at t + dt
-    gap = _gap(new_pos, obs, on, _obstacle_xy(obs, t_on, t + dt), cmap, robot)
+    # 6. events at t + dt
+    xy_next = _obstacle_xy(obs, t_on, t + dt)
+    static_gap = lookup_clearance(cmap, new_pos) - robot.radius
+    d_dyn = jnp.sqrt(jnp.sum((xy_next - new_pos[None, :]) ** 2, axis=1)) - obs.radius
+    dyn_gap = jnp.min(jnp.where(on, d_dyn, _FAR)) - robot.radius
+    gap = jnp.minimum(static_gap, dyn_gap)
     steps = c.steps + 1
     collided = gap < 0.0
     arrived = jnp.sqrt(jnp.sum((new_pos - spec.goal) ** 2)) <= prm.goal_tolerance
@@ -219,12 +337,27 @@ def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg):
         [COLLISION, SUCCESS, STUCK, TIMEOUT],
         RUNNING,
     ).astype(jnp.int32)
+    # 7. replanning requests
+    idle = (steps - jnp.maximum(last, c.last_replan)).astype(jnp.float32) * dt
+    blocked = help_.blocked_ahead(
+        route_idx, spec.route, seen.xy, vel_now, obs.radius, visible, need
+    )
+    periodic = (steps - c.last_replan).astype(jnp.float32) * dt >= aids.replan_period
+    ask = aids.replan & ~c.replan & ((idle >= aids.replan_time) | blocked | periodic)
     # metrics
     w_old, w_new = c.state.vel[1], vel[1]
     dw = jnp.abs(w_new - w_old)
     turning = jnp.abs(w_new) >= cfg.turn_rate
     was_turning = jnp.abs(w_old) >= cfg.turn_rate
-    onset = turning & (~was_turning | (jnp.sign(w_new) != jnp.sign(w_old)))
+    flipped = jnp.sign(w_new) != jnp.sign(w_old)
+    onset = turning & (~was_turning | flipped)
+    reversal = (turning & was_turning & flipped).astype(jnp.int32)
+    step_length = jnp.sqrt(jnp.sum((new_pos - pos) ** 2))
+    win_reversals = jnp.where(progressed, 0, c.win_reversals + reversal)
+    failure = _classify(
+        reason, static_gap, dyn_gap, robot, win_reversals, new_pos, route_idx,
+        spec.route, seen, visible, need,
+    )  # fmt: skip
     dtheta = jnp.abs(dynamics.wrap_angle(new.pose[2] - c.state.pose[2]))
     stepped = MissionCarry(
         state=new,
@@ -236,17 +369,71 @@ def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg):
         reason=reason,
         best_remaining=best,
         last_progress=last,
-        path_length=c.path_length + jnp.sqrt(jnp.sum((new_pos - pos) ** 2)),
+        path_length=c.path_length + step_length,
         abs_turn=c.abs_turn + dtheta,
         sum_dw=c.sum_dw + dw,
         max_dw=jnp.maximum(c.max_dw, dw),
         turns=c.turns + onset.astype(jnp.int32),
         min_clearance=jnp.minimum(c.min_clearance, gap),
         n_braking=c.n_braking + (~info.any_admissible).astype(jnp.int32),
+        obs_seen=c.obs_seen | visible,
+        route_idx=route_idx,
+        mode=mode,
+        mode_steps=jnp.where(entered, 0, c.mode_steps + 1),
+        n_recover=c.n_recover
+        + jnp.stack(
+            [entered & (mode == m) for m in (ROTATE, BACKUP, WAIT, EVADE)]
+        ).astype(jnp.int32),
+        replan=c.replan | ask,
+        last_replan=jnp.where(ask, steps, c.last_replan),
+        n_replans=c.n_replans,
+        n_lookahead=c.n_lookahead + (use_look & (mode == DRIVE)).astype(jnp.int32),
+        win_length=jnp.where(progressed, 0.0, c.win_length + step_length),
+        win_reversals=win_reversals,
+        failure=failure,
     )
     out = jax.tree.map(lambda a, b: jnp.where(c.done, a, b), c, stepped)
-    row = jnp.concatenate([out.state.pose, out.state.vel])
-    return out, row
+    return out, trajectory_row(out)
+
+
+def trajectory_row(c: MissionCarry):
+    """f32[..., 6]: the trajectory row of a carry (:data:`TRAJECTORY_COLUMNS`)."""
+    mode = c.mode.astype(c.state.pose.dtype)[..., None]
+    return jnp.concatenate([c.state.pose, c.state.vel, mode], axis=-1)
+
+
+def _classify(reason, static_gap, dyn_gap, robot, reversals, pos, route_idx, route,
+              seen, visible, need):  # fmt: skip
+    """The failure class (:data:`~jaxnav.mission.spec.FAILURES`) of an outcome.
+
+    A collision is static or dynamic by the nearer obstacle. A mission stuck with a
+    seen disc on the route ahead or next to the robot was blocked by it; else it
+    was oscillating after :data:`_OSCILLATIONS` turn reversals without progress;
+    else stalled at a static obstacle when within ``safety + 0.25`` m of the map;
+    else stuck in open space.
+    """
+    still = jnp.zeros_like(seen.xy)  # every seen disc counts, moving or not
+    blocker = help_.blocked_ahead(
+        route_idx, route, seen.xy, still, seen.radius, visible, need
+    )
+    d = jnp.sqrt(jnp.sum((seen.xy - pos[None]) ** 2, axis=1)) - seen.radius
+    near = d - robot.radius < robot.safety + _NEAR_OBSTACLE
+    blocker = blocker | jnp.any(visible & near)
+    stuck_class = jnp.select(
+        [
+            blocker,
+            reversals >= _OSCILLATIONS,
+            static_gap < robot.safety + _NEAR_OBSTACLE,
+        ],
+        [F_BLOCKED, F_OSCILLATING, F_STALLED],
+        F_OPEN,
+    )
+    hit = jnp.where(static_gap <= dyn_gap, F_HIT_STATIC, F_HIT_DYNAMIC)
+    return jnp.select(
+        [reason == COLLISION, reason == STUCK, reason == TIMEOUT],
+        [hit, stuck_class, F_TIMEOUT],
+        F_NONE,
+    ).astype(jnp.int32)
 
 
 def advance(
@@ -260,8 +447,9 @@ def advance(
     """Run ``n_steps`` (static) more steps of one mission.
 
     Returns:
-        ``(carry, rows)``: the new carry and f32[n_steps, 5] ``[x, y, theta, v, w]``
-        after each step (repeating the final state once done).
+        ``(carry, rows)``: the new carry and f32[n_steps, 6] trajectory rows
+        (:data:`TRAJECTORY_COLUMNS`) after each step (repeating the final state
+        once done).
     """
 
     def body(c, _):
@@ -288,25 +476,33 @@ def metrics(carry: MissionCarry, cfg: MissionConfig) -> MissionMetrics:
         key_idx=carry.key_idx,
         n_braking=carry.n_braking,
         obs_t_on=carry.obs_t_on,
+        failure=carry.failure,
+        n_rotate=carry.n_recover[..., 0],
+        n_backup=carry.n_recover[..., 1],
+        n_wait=carry.n_recover[..., 2],
+        n_evade=carry.n_recover[..., 3],
+        n_replans=carry.n_replans,
+        n_lookahead=carry.n_lookahead,
     )
 
 
 def mission(spec: MissionSpec, cmap: ClearanceMap, weights: Weights, cfg):
-    """One whole mission, unjitted (for vmapping): ``(metrics, trajectory)``.
-
-    The trajectory is f32[max_steps + 1, 5] ``[x, y, theta, v, w]``, row 0 the start.
+    """One whole mission, unjitted (for vmapping), with no replanning (that needs
+    the host between chunks, :func:`jaxnav.batch.simulate_flat`): ``(metrics,
+    trajectory)``, the trajectory f32[max_steps + 1, 6] (:data:`TRAJECTORY_COLUMNS`),
+    row 0 the start.
     """
     c0 = init_carry(spec, cmap)
     c, rows = advance(c0, spec, cmap, weights, cfg, cfg.max_steps)
-    first = jnp.concatenate([c0.state.pose, c0.state.vel])[None, :]
-    return metrics(c, cfg), jnp.concatenate([first, rows], axis=0)
+    return metrics(c, cfg), jnp.concatenate([trajectory_row(c0)[None], rows], axis=0)
 
 
 @functools.partial(
     jax.jit, static_argnames="cfg", compiler_options=dwa.COMPILER_OPTIONS
 )
 def run_mission(spec: MissionSpec, cmap: ClearanceMap, weights: Weights, cfg):
-    """One whole mission, jitted once per ``cfg``: ``(MissionMetrics, f32[S+1, 5])``.
+    """One whole mission, jitted once per ``cfg``: ``(MissionMetrics, f32[S+1, 6])``
+    (:func:`mission`).
 
     Args:
         spec: the mission (:func:`~jaxnav.mission.spec.make_spec`,

@@ -1,18 +1,31 @@
 """A finished mission on the Python side, and :func:`simulate`: plan and run one
-scenario (``jaxnav simulate``).
+scenario (``jaxnav simulate``), in chunks that stop once it is done and between
+which it is replanned when it asks (:mod:`jaxnav.mission.replan`).
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any
 
 import jax
 import numpy as np
 
+from jaxnav.control.dwa import COMPILER_OPTIONS
 from jaxnav.maps.clearance import make_clearance_map
-from jaxnav.mission.loop import MissionMetrics, run_mission
-from jaxnav.mission.spec import REASONS, MissionConfig, config_for, scenario_spec
+from jaxnav.mission import loop
+from jaxnav.mission.aids import MODES
+from jaxnav.mission.chunks import run_chunks
+from jaxnav.mission.loop import MissionMetrics
+from jaxnav.mission.replan import Replanner
+from jaxnav.mission.spec import (
+    FAILURES,
+    REASONS,
+    MissionConfig,
+    config_for,
+    scenario_spec,
+)
 
 __all__ = ["MissionResult", "to_numpy", "simulate"]
 
@@ -23,12 +36,16 @@ class MissionResult:
 
     Attributes:
         metrics: :class:`~jaxnav.mission.loop.MissionMetrics` of NumPy scalars.
-        trajectory: f32 ``[steps + 1, 5]`` ``[x, y, theta, v, w]``, row 0 the start.
+        trajectory: f32 ``[steps + 1, 6]`` rows
+            (:data:`~jaxnav.mission.loop.TRAJECTORY_COLUMNS`: ``x, y, theta, v, w``
+            and the recovery mode), row 0 the start.
         targets: float ``[k, 2]`` local targets (key nodes after the start).
         plan: the :class:`~jaxnav.planning.astar.PlanResult`, or ``None``.
         obstacles: the scenario's obstacle specs.
         dt: [s] step.
         scenario: the :class:`~jaxnav.experiments.scenario.Scenario`, if any.
+        route: float ``[n, 2]`` the dense route of the first plan [m].
+        replans: ``(step, route [n, 2])`` of every replan.
     """
 
     metrics: MissionMetrics  # of NumPy scalars
@@ -38,10 +55,23 @@ class MissionResult:
     obstacles: tuple
     dt: float
     scenario: Any = None
+    route: np.ndarray | None = None
+    replans: tuple = ()
 
     @property
     def reason(self) -> str:
         return REASONS[int(self.metrics.reason)]
+
+    @property
+    def failure(self) -> str:
+        """Why it failed (:data:`~jaxnav.mission.spec.FAILURES`; ``"none"``)."""
+        return FAILURES[int(self.metrics.failure)]
+
+    @property
+    def modes(self) -> np.ndarray:
+        """int ``[steps + 1]``: the recovery mode at each step
+        (:data:`~jaxnav.mission.aids.MODES`)."""
+        return self.trajectory[:, 5].astype(np.int64)
 
     def obstacle_xy(self, step: int) -> tuple[np.ndarray, np.ndarray]:
         """``(xy [n, 2], active [n])`` of the dynamic discs at a step."""
@@ -69,6 +99,16 @@ class MissionResult:
             "mean_abs_curvature": float(m.mean_abs_curvature),
             "key_nodes_reached": int(m.key_idx),
             "braking_steps": int(m.n_braking),
+            "failure": self.failure,
+            "recoveries": {
+                "rotate": int(m.n_rotate),
+                "backup": int(m.n_backup),
+                "wait": int(m.n_wait),
+                "evade": int(m.n_evade),
+            },
+            "replans": int(m.n_replans),
+            "lookahead_steps": int(m.n_lookahead),
+            "modes": list(MODES),
             "targets": np.asarray(self.targets, float).tolist(),
             "trajectory": np.asarray(self.trajectory, float).tolist(),
         }
@@ -88,25 +128,66 @@ def to_numpy(tree):
     return jax.tree.map(np.asarray, tree)
 
 
-def simulate(scenario, cfg: MissionConfig | None = None) -> MissionResult:
+@functools.partial(
+    jax.jit, static_argnames=("cfg", "n_steps"), compiler_options=COMPILER_OPTIONS
+)
+def _advance(carry, spec, cmap, weights, cfg, n_steps):
+    return loop.advance(carry, spec, cmap, weights, cfg, n_steps)
+
+
+_init = jax.jit(loop.init_carry)
+
+
+def simulate(scenario, cfg: MissionConfig | None = None, chunk: int = 200):
     """Plan and run one :class:`~jaxnav.experiments.scenario.Scenario`.
+
+    The scan runs ``chunk`` steps at a time and stops once the mission is done;
+    between chunks the mission is replanned when it asks
+    (:mod:`jaxnav.mission.replan`, its planner's ``replan`` aid).
 
     Args:
         scenario: a validated scenario.
-        cfg: base static config; its step count and obstacle slots are raised to
-            fit the scenario (:func:`~jaxnav.mission.spec.config_for`).
+        cfg: base static config (default: the robot preset's); its DWA readings,
+            step count and obstacle slots are set to fit the scenario
+            (:func:`~jaxnav.mission.spec.config_for`).
+        chunk: scan steps per compiled call.
+
+    Raises:
+        ValueError: the map has a route, but none wide enough for the robot disc
+            (radius + safety) when the planner plans in its configuration space.
     """
     cfg = config_for(scenario, cfg)
-    spec, plan, targets = scenario_spec(scenario, cfg)
+    spec, plan = scenario_spec(scenario, cfg)
+    if plan.plan is not None and plan.plan.reason == "too narrow":
+        need = float(scenario.robot.radius + scenario.robot.safety)
+        raise ValueError(
+            f"{scenario.source}: no route from start {list(scenario.start[:2])} to "
+            f"goal {list(scenario.goal)} is wide enough for this robot (radius + "
+            f"safety = {need:g} m); a point robot would get through"
+        )
     cmap = make_clearance_map(scenario.grid)
-    m, traj = to_numpy(run_mission(spec, cmap, scenario.weight_params(), cfg))
+    weights = scenario.weight_params()
+    replanner = Replanner.for_batch(
+        [scenario.grid], [scenario.planner.astar_options(scenario.robot)], cfg
+    )
+    carry = _init(spec, cmap)
+    first = np.asarray(loop.trajectory_row(carry))[None]
+
+    def advance(c, sp):
+        return _advance(c, sp, cmap, weights, cfg, chunk)
+
+    carry, rows, _ = run_chunks(advance, carry, spec, cfg.max_steps, chunk, replanner)
+    m = to_numpy(loop.metrics(carry, cfg))
+    traj = np.concatenate([first, *rows], axis=0)
     steps = int(m.steps)
     return MissionResult(
         metrics=m,
         trajectory=traj[: steps + 1],
-        targets=np.asarray(targets),
-        plan=plan,
+        targets=np.asarray(plan.targets),
+        plan=plan.plan,
         obstacles=tuple(scenario.obstacles),
         dt=cfg.dwa.dt,
         scenario=scenario,
+        route=np.asarray(plan.route),
+        replans=tuple((step, route) for _, step, route in replanner.events),
     )

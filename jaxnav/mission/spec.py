@@ -1,39 +1,56 @@
 """Mission specs on the NumPy side: the static config, the per-mission pytrees,
 their construction from plain values and scenarios, and their stacking for batches.
 
-* :class:`MissionConfig`: the static part (step budget, key-node slots, DWA config).
-* :class:`DynamicObstacles`, :class:`MissionParams`, :class:`MissionSpec`: leaves,
-  built as NumPy arrays by :func:`make_obstacles`, :func:`make_params`,
-  :func:`make_spec` and, from a :class:`~jaxnav.experiments.scenario.Scenario`,
-  :func:`scenario_spec` (the global plan, once per scenario, outside ``jit``).
+* :class:`MissionConfig`: the static part (step budget, key-node and route slots,
+  DWA config).
+* :class:`DynamicObstacles`, :class:`MissionParams`, :class:`Aids`,
+  :class:`MissionSpec`: leaves, built as NumPy arrays by :func:`make_obstacles`,
+  :func:`make_params`, :func:`make_aids`, :func:`make_spec` and, from a
+  :class:`~jaxnav.experiments.scenario.Scenario`, :func:`scenario_spec` (the global
+  plan, once per scenario, outside ``jit``).
+* :data:`REASONS` (how a mission ended) and :data:`FAILURES` (why it failed).
 * :func:`stack_pytrees`: specs (or weight settings) stacked for the batched calls
   of :mod:`jaxnav.batch`.
 
-The scan that runs a spec is :mod:`jaxnav.mission.loop`.
+The scan that runs a spec is :mod:`jaxnav.mission.loop`. NumPy only (no jax).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from typing import Any, NamedTuple
 
-import jax
 import numpy as np
 
+from jaxnav.planning.geometry import arc_lengths
 from jaxnav.planning.keynodes import pad_key_nodes
 from jaxnav.planning.route import global_plan
-from jaxnav.presets import PAPER_OBSTACLE_RADIUS, paper_config
-from jaxnav.types import DWAConfig, KeyNodes, RobotParams, State, float32_leaves
+from jaxnav.presets import PAPER_OBSTACLE_RADIUS, paper_config, preset
+from jaxnav.types import (
+    DWAConfig,
+    KeyNodes,
+    RobotParams,
+    Route,
+    State,
+    float32_leaves,
+)
 
 __all__ = [
     "REASONS",
+    "FAILURES",
+    "GUIDANCE",
     "NEVER",
     "MissionConfig",
     "DynamicObstacles",
     "MissionParams",
+    "Aids",
     "MissionSpec",
     "make_obstacles",
     "make_params",
+    "make_aids",
+    "paper_aids",
+    "make_route",
     "make_spec",
     "scenario_params",
     "scenario_spec",
@@ -43,6 +60,20 @@ __all__ = [
 
 Array = Any
 REASONS = ("success", "collision", "stuck", "timeout", "running")
+# why a mission failed ("none": it did not); see jaxnav.mission.loop
+FAILURES = (
+    "none",
+    "stalled at a static obstacle",
+    "stuck in open space",
+    "oscillating",
+    "blocked by a dynamic obstacle",
+    "collision (static)",
+    "collision (dynamic)",
+    "timeout",
+)
+# Aids.guidance: the paper's key node; the route look-ahead when the key node is
+# out of sight; always the route look-ahead
+GUIDANCE = ("key", "fallback", "lookahead")
 NEVER = 1e9  # [s] or [m]: finite stand-in for "never" / "infinite"
 
 
@@ -56,19 +87,31 @@ class MissionConfig:
         max_key_nodes: key-node slots (padding repeats the goal).
         turn_rate: [rad/s] ``|w|`` at or above which the robot counts as turning
             (``turns`` counts turn onsets and reversals of the turn direction).
+        max_route_points: points of the resampled dense route (:func:`make_route`).
+        soft: command the softmax expectation of the admissible samples
+            (:func:`jaxnav.control.dwa.soft_select`, ``MissionParams.temperature``)
+            instead of the DWA's argmax: the loop is then differentiable in the
+            weights (between its discrete events), for tuning.
     """
 
     dwa: DWAConfig = field(default_factory=paper_config)
     max_steps: int = 1200
     max_key_nodes: int = 64
     turn_rate: float = 0.05
+    max_route_points: int = 256
+    soft: bool = False
 
     def __post_init__(self):
-        if self.max_steps < 1 or self.max_key_nodes < 1 or self.turn_rate < 0:
+        if (
+            self.max_steps < 1
+            or self.max_key_nodes < 1
+            or self.turn_rate < 0
+            or self.max_route_points < 2
+        ):
             raise ValueError(
-                f"MissionConfig: need max_steps >= 1, max_key_nodes >= 1 and "
-                f"turn_rate >= 0, got {self.max_steps}, {self.max_key_nodes}, "
-                f"{self.turn_rate}"
+                f"MissionConfig: need max_steps >= 1, max_key_nodes >= 1, "
+                f"turn_rate >= 0 and max_route_points >= 2, got {self.max_steps}, "
+                f"{self.max_key_nodes}, {self.turn_rate}, {self.max_route_points}"
             )
 
 
@@ -92,6 +135,27 @@ class MissionParams(NamedTuple):
     max_time: Array  # [s]
     stuck_time: Array  # [s]
     stuck_progress: Array  # [m]
+    temperature: Array  # soft selection (MissionConfig.soft): std units of E
+
+
+class Aids(NamedTuple):
+    """The planning aids of the closed loop (:mod:`jaxnav.mission.aids`): switches
+    and settings as leaves, so a batch may mix them. All off is the paper's
+    method as written (:func:`paper_aids`)."""
+
+    guidance: Array  # int32 index into GUIDANCE
+    lookahead: Array  # [m] arc length of the route look-ahead point at rest
+    lookahead_time: Array  # [s] ... plus the distance at the current speed
+    rotate: Array  # bool rotate in place when the heading error is large
+    rotate_angle: Array  # [rad] ... larger than this
+    backup: Array  # bool back up when stalled with no way forward (v_min < 0)
+    backup_time: Array  # [s]
+    wait: Array  # bool wait for a moving disc that crosses the way ahead
+    max_wait: Array  # [s]
+    evade: Array  # bool step aside from a moving disc on a collision course
+    replan: Array  # bool ask the host for a new plan (stalled, blocked, periodic)
+    replan_time: Array  # [s] no progress for this long: stalled
+    replan_period: Array  # [s] also replan this often (NEVER: never)
 
 
 class MissionSpec(NamedTuple):
@@ -103,6 +167,8 @@ class MissionSpec(NamedTuple):
     obstacles: DynamicObstacles
     robot: RobotParams
     params: MissionParams
+    route: Route  # the dense global route (guidance, blocked-route checks)
+    aids: Aids
 
 
 def make_obstacles(obstacles, n_slots: int) -> DynamicObstacles:
@@ -138,14 +204,79 @@ def make_params(
     max_time=120.0,
     stuck_time=20.0,
     stuck_progress=0.1,
+    temperature=0.3,
 ) -> MissionParams:
     """:class:`MissionParams` as float32 NumPy scalars (infinities become NEVER)."""
     vals = (switch_radius, goal_tolerance, sensor_range, max_time, stuck_time,
-            stuck_progress)  # fmt: skip
+            stuck_progress, temperature)  # fmt: skip
     return MissionParams(*(np.float32(min(float(v), NEVER)) for v in vals))
 
 
-def make_spec(start, goal, targets, obstacles, robot, params, cfg) -> MissionSpec:
+def make_aids(
+    guidance="lookahead",
+    lookahead=1.5,
+    lookahead_time=0.0,
+    rotate=True,
+    rotate_angle=1.0,
+    backup=True,
+    backup_time=1.0,
+    wait=True,
+    max_wait=10.0,
+    evade=True,
+    replan=True,
+    replan_time=4.0,
+    replan_period=np.inf,
+) -> Aids:
+    """:class:`Aids` as NumPy leaves (the defaults: every aid on).
+
+    ``guidance`` is a name of :data:`GUIDANCE`; infinities become :data:`NEVER`.
+    """
+    if guidance not in GUIDANCE:
+        raise ValueError(f"guidance must be one of {GUIDANCE}, got {guidance!r}")
+    b, f = np.bool_, np.float32
+    return Aids(
+        guidance=np.int32(GUIDANCE.index(guidance)),
+        lookahead=f(lookahead),
+        lookahead_time=f(lookahead_time),
+        rotate=b(rotate),
+        rotate_angle=f(rotate_angle),
+        backup=b(backup),
+        backup_time=f(backup_time),
+        wait=b(wait),
+        max_wait=f(max_wait),
+        evade=b(evade),
+        replan=b(replan),
+        replan_time=f(replan_time),
+        replan_period=f(min(float(replan_period), NEVER)),
+    )
+
+
+def paper_aids() -> Aids:
+    """Every aid off: the paper's closed loop as written."""
+    return make_aids("key", rotate=False, backup=False, wait=False, evade=False,
+                     replan=False)  # fmt: skip
+
+
+def make_route(xy, max_points: int, spacing: float = 0.25) -> Route:
+    """A :class:`~jaxnav.types.Route` of the polyline ``xy`` [m] ``[n, 2]``: points
+    every ``spacing`` [m] along it (farther apart when ``max_points`` would not
+    hold them), padded with the last point."""
+    xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    arc = arc_lengths(xy)
+    total = float(arc[-1])
+    n = int(min(max_points, max(2, math.ceil(total / spacing) + 1))) if total else 1
+    s = np.linspace(0.0, total, n)
+    pts = np.stack([np.interp(s, arc, xy[:, 0]), np.interp(s, arc, xy[:, 1])], -1)
+    pad = max_points - n
+    return Route(
+        xy=np.concatenate([pts, np.repeat(pts[-1:], pad, 0)]).astype(np.float32),
+        s=np.concatenate([s, np.full(pad, total)]).astype(np.float32),
+        n_valid=np.int32(n),
+    )
+
+
+def make_spec(start, goal, targets, obstacles, robot, params, cfg, route=None,
+              aids=None) -> MissionSpec:  # fmt: skip
     """A :class:`MissionSpec` from plain values (NumPy leaves).
 
     Args:
@@ -157,7 +288,12 @@ def make_spec(start, goal, targets, obstacles, robot, params, cfg) -> MissionSpe
         robot: :class:`RobotParams`.
         params: :class:`MissionParams` (:func:`make_params`).
         cfg: :class:`MissionConfig` (slot counts).
+        route: float ``[n, 2]`` the dense route [m] (default: start, then the
+            targets).
+        aids: :class:`Aids` (default: :func:`paper_aids`, all off).
     """
+    if route is None:
+        route = np.concatenate([np.asarray(start, float).reshape(3)[None, :2], targets])
     return MissionSpec(
         start=State(
             pose=np.asarray(start, dtype=np.float32).reshape(3),
@@ -168,6 +304,8 @@ def make_spec(start, goal, targets, obstacles, robot, params, cfg) -> MissionSpe
         obstacles=make_obstacles(obstacles, cfg.dwa.max_obstacles),
         robot=float32_leaves(robot),
         params=params,
+        route=make_route(route, cfg.max_route_points),
+        aids=paper_aids() if aids is None else aids,
     )
 
 
@@ -185,32 +323,49 @@ def scenario_params(scenario) -> MissionParams:
 
 
 def scenario_spec(scenario, cfg: MissionConfig):
-    """``(MissionSpec, PlanResult | None, targets)`` of a :class:`Scenario`."""
+    """``(MissionSpec, GlobalPlan)`` of a
+    :class:`~jaxnav.experiments.scenario.Scenario`: its planner
+    (:class:`~jaxnav.mission.planner.Planner`) plans once, here, on the NumPy side.
+    """
     robot = scenario.robot
-    targets, plan = global_plan(
-        scenario.grid,
-        scenario.start[:2],
-        scenario.goal,
-        scenario.planner,
-        margin=float(robot.radius),
+    planner = scenario.planner
+    plan = global_plan(
+        scenario.grid, scenario.start[:2], scenario.goal, planner.astar_options(robot)
     )
-    params = scenario_params(scenario)
     spec = make_spec(
-        scenario.start, scenario.goal, targets, scenario.obstacles, robot, params, cfg
+        scenario.start,
+        scenario.goal,
+        plan.targets,
+        scenario.obstacles,
+        robot,
+        scenario_params(scenario),
+        cfg,
+        route=plan.route,
+        aids=planner.aids(),
     )
-    return spec, plan, targets
+    return spec, plan
 
 
 def config_for(scenario, base: MissionConfig | None = None) -> MissionConfig:
-    """A :class:`MissionConfig` with enough steps and obstacle slots for a scenario."""
-    base = base or MissionConfig()
-    slots = max(base.dwa.max_obstacles, len(scenario.obstacles))
-    steps = int(np.ceil(scenario.max_time / base.dwa.dt - 1e-9))
-    return replace(base, dwa=replace(base.dwa, max_obstacles=slots), max_steps=steps)
+    """A :class:`MissionConfig` for a scenario: ``base`` (default: the DWA config of
+    the scenario's robot preset) with the scenario planner's readings of the DWA,
+    enough obstacle slots and ``max_time / dt`` steps."""
+    base = base or MissionConfig(dwa=preset(scenario.robot_preset)[2])
+    dwa = scenario.planner.dwa_config(base.dwa)
+    dwa = replace(dwa, max_obstacles=max(dwa.max_obstacles, len(scenario.obstacles)))
+    steps = int(np.ceil(scenario.max_time / dwa.dt - 1e-9))
+    return replace(base, dwa=dwa, max_steps=steps)
 
 
 def stack_pytrees(items):
-    """Stack same-structure pytrees (e.g. :class:`MissionSpec` or
-    :class:`~jaxnav.types.Weights`) along a new leading axis: NumPy leaves
-    ``[n, ...]``."""
-    return jax.tree.map(lambda *leaves: np.stack(leaves), *items)
+    """Stack same-structure pytrees of NumPy leaves (NamedTuples, tuples, lists,
+    dicts; e.g. :class:`MissionSpec` or :class:`~jaxnav.types.Weights`) along a new
+    leading axis: NumPy leaves ``[n, ...]``."""
+    first = items[0]
+    if isinstance(first, tuple) and hasattr(first, "_fields"):
+        return type(first)(*(stack_pytrees(p) for p in zip(*items, strict=True)))
+    if isinstance(first, tuple | list):
+        return type(first)(stack_pytrees(p) for p in zip(*items, strict=True))
+    if isinstance(first, dict):
+        return {k: stack_pytrees([it[k] for it in items]) for k in first}
+    return np.stack([np.asarray(a) for a in items])

@@ -13,6 +13,11 @@ Traditional A*: F = G + H with the Euclidean H. Improved A* switches on, each on
 2. a dynamic heuristic weight F = G + w(K) H, K = D/S (:class:`HeuristicWeight`);
 3. key-node extraction (:mod:`jaxnav.planning.keynodes`).
 
+Both kinds can plan in the configuration space of a disc robot
+(``AStarOptions.clearance``: cells closer than that to an obstacle are blocked,
+:mod:`jaxnav.planning.costmap`) with an optional Nav2-style inflation cost on the
+step lengths; the key-node line of sight then keeps the same clearance (exact).
+
 Completeness: when the pruned search exhausts its open list, the search is redone with
 all 8 neighbours and the result says ``fallback=True``.
 
@@ -30,11 +35,13 @@ import heapq
 import math
 import time
 import weakref
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from jaxnav.maps.grid import GridMap, cell_to_world, world_to_cell
+from jaxnav.planning import costmap
+from jaxnav.planning.costmap import Inflation
 from jaxnav.planning.geometry import polyline_length, turning_points
 from jaxnav.planning.keynodes import extract_key_nodes, remove_collinear
 
@@ -104,14 +111,35 @@ class AStarOptions:
         key_nodes: line-of-sight pruning of the path. Off: the key nodes are the cell
             path with collinear cells removed (same geometry as the cell path).
         corner_cutting: allow a diagonal step past a blocked orthogonal neighbour.
-        margin: clearance [m] required by the line-of-sight test (robot radius).
+        clearance: [m] plan in the configuration space of a disc of this radius
+            (robot radius + safety): cells whose centre is closer than this to a
+            blocked square are blocked (0: the grid as it is). Endpoints inside that
+            zone are planned out of, not refused.
+        inflation: Nav2-style inflation cost on the step lengths (off by default).
+        margin: [m] clearance every key-node segment keeps (exact); ``None``: the
+            same as ``clearance``.
     """
 
     prune: bool = False
     weight: HeuristicWeight = field(default_factory=HeuristicWeight)
     key_nodes: bool = False
     corner_cutting: bool = False
-    margin: float = 0.0
+    clearance: float = 0.0
+    inflation: Inflation = field(default_factory=Inflation)
+    margin: float | None = None
+
+    def __post_init__(self):
+        for name in ("clearance", "margin"):
+            v = getattr(self, name)
+            if v is not None and not (math.isfinite(v) and v >= 0):
+                raise ValueError(
+                    f"AStarOptions.{name} must be finite and >= 0, got {v!r}"
+                )
+
+    @property
+    def los_margin(self) -> float:
+        """[m] the clearance of the key-node line of sight."""
+        return self.clearance if self.margin is None else self.margin
 
     @classmethod
     def traditional(cls) -> AStarOptions:
@@ -124,12 +152,22 @@ class AStarOptions:
         prune: bool = True,
         weight: HeuristicWeight | None = None,
         key_nodes: bool = True,
-        margin: float = 0.0,
+        margin: float | None = None,
+        clearance: float = 0.0,
+        inflation: Inflation | None = None,
     ) -> AStarOptions:
-        """The paper's improved A*: pruning, w = exp(K), key nodes (each switchable)."""
+        """The paper's improved A*: pruning, w = exp(K), key nodes (each switchable),
+        in the configuration space of ``clearance`` if > 0."""
         if weight is None:
             weight = HeuristicWeight("exp", 1.0)
-        return cls(prune=prune, weight=weight, key_nodes=key_nodes, margin=margin)
+        return cls(
+            prune=prune,
+            weight=weight,
+            key_nodes=key_nodes,
+            margin=margin,
+            clearance=clearance,
+            inflation=inflation or Inflation(),
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -140,7 +178,8 @@ class PlanResult:
         success: whether a path was found.
         reason: ``""`` on success, else why not (``"start out of bounds"``,
             ``"goal out of bounds"``, ``"start blocked"``, ``"goal blocked"``,
-            ``"unreachable"``).
+            ``"unreachable"``, or ``"too narrow"``: the grid has a route but none
+            is wide enough for a disc of radius ``options.clearance``).
         cells: int ``[n, 2]`` (row, col) cell path, start to goal (``[0, 2]`` on
             failure).
         xy: float ``[n, 2]`` world centres of ``cells`` [m].
@@ -240,21 +279,49 @@ def _legal_moves(occupied: np.ndarray, corner_cutting: bool) -> bytes:
 _PREPARED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def _prepare(grid: GridMap, corner_cutting: bool):
-    """Legal-move masks and the move table, cached per (read-only) grid object."""
+def _prepare(grid: GridMap, options: AStarOptions, endpoints, discs=()):
+    """``(legal-move masks, move table, step-cost multipliers or None)`` of a query.
+
+    Cached per (read-only) grid object, corner rule, clearance and inflation, unless
+    an endpoint lies in the inflated zone (then its escape cells are opened for this
+    query only, :func:`jaxnav.planning.costmap.escape_cells`) or there are discs.
+    """
+    blocked = costmap.blocked_cells(grid, options.clearance, discs)
+    escape = None
+    if options.clearance > 0 or len(discs):
+        reach = max(options.clearance, grid.resolution)
+        escape = costmap.escape_cells(grid, blocked, endpoints, reach)
+        if not escape.any():
+            escape = None
+    cacheable = escape is None and not len(discs)
+    key = (options.corner_cutting, options.clearance, options.inflation)
     per_grid = _PREPARED.setdefault(grid, {})
-    if corner_cutting not in per_grid:
-        per_grid[corner_cutting] = (
-            _legal_moves(grid.occupied, corner_cutting),
-            _move_table(grid.cols),
-        )
-    return per_grid[corner_cutting]
+    if cacheable and key in per_grid:
+        return per_grid[key]
+    if escape is not None:
+        blocked = blocked & ~escape
+    cost = costmap.step_costs(
+        grid, options.clearance, options.inflation, escape, discs
+    )
+    moves = _legal_moves(blocked, options.corner_cutting)
+    if len(discs):  # steps that pass a disc between two free centres
+        mask = costmap.disc_step_mask(grid, options.clearance, discs, DIRECTIONS)
+        moves = (np.frombuffer(moves, np.uint8) & ~mask.ravel()).tobytes()
+    prepared = (
+        moves,
+        _move_table(grid.cols),
+        None if cost is None else cost.ravel().tolist(),
+    )
+    if cacheable:
+        per_grid[key] = prepared
+    return prepared
 
 
-def _search(moves, table, rows, cols, start, goal, prune, weight):
-    """One A* search in cell units. Returns (parent-direction bytearray or None,
-    nodes expanded)."""
+def _search(moves, table, rows, cols, start, goal, prune, weight, cost=None):
+    """One A* search in cell units (``cost``: per-cell step multipliers, or None).
+    Returns (parent-direction bytearray or None, nodes expanded)."""
     n = rows * cols
+    mult = cost if cost is not None else [1.0] * n
     g = [math.inf] * n
     closed = bytearray(n)
     pdir = bytearray(n)
@@ -288,11 +355,11 @@ def _search(moves, table, rows, cols, start, goal, prune, weight):
         else:
             nbrs = table[moves[cur]]
         gcur = g[cur]
-        for off, cost, d, dr, dc in nbrs:
+        for off, step, d, dr, dc in nbrs:
             nb = cur + off
             if closed[nb]:
                 continue
-            ng = gcur + cost
+            ng = gcur + step * mult[nb]
             if ng < g[nb]:
                 g[nb] = ng
                 pdir[nb] = d
@@ -336,7 +403,9 @@ def _failure(reason: str, expanded: int, t0: float, fallback: bool) -> PlanResul
     )  # fmt: skip
 
 
-def plan(grid: GridMap, start, goal, options: AStarOptions | None = None) -> PlanResult:
+def plan(
+    grid: GridMap, start, goal, options: AStarOptions | None = None, discs=()
+) -> PlanResult:
     """Plan from cell ``start`` to cell ``goal``, both ``(row, col)``.
 
     Args:
@@ -344,6 +413,9 @@ def plan(grid: GridMap, start, goal, options: AStarOptions | None = None) -> Pla
         start: start cell ``(row, col)``.
         goal: goal cell ``(row, col)``.
         options: which improvements are on (default: traditional A*).
+        discs: ``(x, y, r)`` [m] discs that count as obstacles too (a mission's
+            seen dynamic obstacles when it replans), kept ``options.clearance`` from
+            (:mod:`jaxnav.planning.costmap`) and by the key nodes' line of sight.
 
     Returns:
         A :class:`PlanResult`; ``success=False`` with a ``reason`` when there is no
@@ -358,22 +430,29 @@ def plan(grid: GridMap, start, goal, options: AStarOptions | None = None) -> Pla
     rows, cols = grid.shape
     s = int(start[0]) * cols + int(start[1])
     e = int(goal[0]) * cols + int(goal[1])
-    moves, table = _prepare(grid, options.corner_cutting)
+    moves, table, cost = _prepare(grid, options, (start, goal), discs)
     pdir, expanded = _search(
-        moves, table, rows, cols, s, e, options.prune, options.weight
+        moves, table, rows, cols, s, e, options.prune, options.weight, cost
     )
     fallback = False
     if pdir is None and options.prune:
         fallback = True
-        pdir, more = _search(moves, table, rows, cols, s, e, False, options.weight)
+        pdir, more = _search(
+            moves, table, rows, cols, s, e, False, options.weight, cost
+        )
         expanded += more
     if pdir is None:
-        return _failure("unreachable", expanded, t0, fallback)
+        reason = "unreachable"
+        if options.clearance > 0:  # would a point robot get through?
+            raw = replace(options, clearance=0.0, inflation=Inflation(), prune=False)
+            if plan(grid, start, goal, raw, discs).success:
+                reason = "too narrow"
+        return _failure(reason, expanded, t0, fallback)
     cells = _walk_back(pdir, cols, s, e)
     res = grid.resolution
     cell_length = polyline_length(cells) * res
     if options.key_nodes:
-        key_cells = extract_key_nodes(grid, cells, options.margin)
+        key_cells = extract_key_nodes(grid, cells, options.los_margin, discs)
     else:
         key_cells = remove_collinear(cells)
     return PlanResult(
@@ -392,8 +471,10 @@ def plan(grid: GridMap, start, goal, options: AStarOptions | None = None) -> Pla
     )
 
 
-def plan_xy(grid: GridMap, start_xy, goal_xy, options: AStarOptions | None = None):
+def plan_xy(
+    grid: GridMap, start_xy, goal_xy, options: AStarOptions | None = None, discs=()
+):
     """:func:`plan` between world points ``(x, y)`` [m], each snapped to its cell."""
     start = world_to_cell(grid, np.asarray(start_xy, float))
     goal = world_to_cell(grid, np.asarray(goal_xy, float))
-    return plan(grid, tuple(start), tuple(goal), options)
+    return plan(grid, tuple(start), tuple(goal), options, discs)

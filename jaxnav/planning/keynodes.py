@@ -8,7 +8,9 @@ blocked iff the closed segment meets the closed square of a blocked cell (so tou
 a blocked corner, or passing through the corner shared by two diagonally adjacent
 blocked cells, is blocked) or an endpoint lies outside the map. Every legal A* step (no
 corner cutting) is free under this test, so line-of-sight pruning can always fall back
-to consecutive path vertices.
+to consecutive path vertices. :func:`segment_clearance` is the exact distance from a
+segment to the blocked squares (and the map border), for line of sight with a margin
+(the robot disc: radius + safety).
 
 NumPy only: :func:`pad_key_nodes` returns NumPy arrays in the
 :class:`~jaxnav.types.KeyNodes` pytree.
@@ -18,13 +20,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from jaxnav.maps.grid import GridMap, inflate
+from jaxnav.maps.grid import GridMap, clearance_field, make_grid
 from jaxnav.planning.geometry import drop_repeats, turning_points
 from jaxnav.types import KeyNodes
 
 __all__ = [
     "remove_collinear",
     "segment_free",
+    "segment_clearance",
     "los_prune",
     "extract_key_nodes",
     "pad_key_nodes",
@@ -100,6 +103,101 @@ class _Blocked:
         return True
 
 
+class _Squares:
+    """The blocked squares of a map that can be nearest to a free point (those with a
+    free 4-neighbour) and discs, for exact segment-to-obstacle distances in cell
+    units."""
+
+    def __init__(self, occupied: np.ndarray, discs=()):
+        occ = np.asarray(occupied, dtype=bool)
+        self.discs = np.asarray(discs, dtype=float).reshape(-1, 3)  # x, y, r
+        self.rows, self.cols = occ.shape
+        # a blocked square whose 4 neighbours are blocked is covered by theirs
+        pad = np.pad(occ, 1, constant_values=True)
+        inner = pad[:-2, 1:-1] & pad[2:, 1:-1] & pad[1:-1, :-2] & pad[1:-1, 2:]
+        rc = np.argwhere(occ & ~inner)
+        self.y0 = rc[:, 0].astype(float)  # lower-left corners (x = col, y = row)
+        self.x0 = rc[:, 1].astype(float)
+        # the sound line-of-sight pre-filter: exact clearance [cells] at the centres
+        self.centre = clearance_field(make_grid(occ)).astype(float)
+        if len(self.discs):
+            xc = np.arange(self.cols) + 0.5
+            yc = np.arange(self.rows) + 0.5
+            for x, y, r in self.discs:
+                d = np.hypot(xc[None, :] - x, yc[:, None] - y) - r
+                self.centre = np.minimum(self.centre, d)
+
+    def clearance(self, a, b, reach: float) -> float:
+        """Exact distance [cells] from the segment ``a -> b`` ((x, y) in cells) to the
+        blocked squares and the map border, or any value ``>= reach`` when it is at
+        least ``reach``."""
+        ax, ay = a
+        dx, dy = b[0] - ax, b[1] - ay
+        # the border is linear along the segment: nearest at an end
+        border = min(ax, ay, b[0], b[1], self.cols - ax, self.cols - b[0])
+        border = min(border, self.rows - ay, self.rows - b[1])
+        if len(self.discs):  # discs: distance from their centres, less the radius
+            den = max(dx * dx + dy * dy, 1e-300)
+            cx, cy, r = self.discs.T
+            t = np.clip(((cx - ax) * dx + (cy - ay) * dy) / den, 0.0, 1.0)
+            gap = np.hypot(ax + t * dx - cx, ay + t * dy - cy) - r
+            border = min(border, float(gap.min()))
+        # squares within reach of the segment's bounding box
+        lo_x, hi_x = min(ax, b[0]) - reach - 1.0, max(ax, b[0]) + reach
+        lo_y, hi_y = min(ay, b[1]) - reach - 1.0, max(ay, b[1]) + reach
+        sel = (self.x0 >= lo_x) & (self.x0 <= hi_x) & (self.y0 >= lo_y)
+        sel &= self.y0 <= hi_y
+        if not sel.any():
+            return border
+        x0, y0 = self.x0[sel][:, None], self.y0[sel][:, None]
+        x1, y1 = x0 + 1.0, y0 + 1.0
+        # dist(a + t d, square) is convex in t and, piecewise, 0, a squared linear
+        # function or the squared distance to a corner: its minimum over [0, 1] is at
+        # an end, where x(t) or y(t) crosses an edge line, or at a corner's projection
+        cand = [np.zeros_like(x0), np.ones_like(x0)]
+        den = dx * dx + dy * dy
+        for ex in (x0, x1):
+            if dx != 0.0:
+                cand.append((ex - ax) / dx)
+            for ey in (y0, y1):
+                if den > 0.0:
+                    cand.append(((ex - ax) * dx + (ey - ay) * dy) / den)
+        for ey in (y0, y1):
+            if dy != 0.0:
+                cand.append((ey - ay) / dy)
+        t = np.clip(np.concatenate(cand, axis=1), 0.0, 1.0)
+        px, py = ax + t * dx, ay + t * dy
+        ox = np.maximum(np.maximum(x0 - px, px - x1), 0.0)
+        oy = np.maximum(np.maximum(y0 - py, py - y1), 0.0)
+        return min(border, float(np.sqrt(np.min(ox * ox + oy * oy))))
+
+    def witness_blocked(self, p0, p1, margin: float) -> np.ndarray:
+        """Sound rejection of segments ``p0 -> p1[j]`` at ``margin`` [cells]: True
+        where a sample point ``p`` has ``clearance(centre of its cell) + |p - centre|
+        < margin`` (clearance is 1-Lipschitz, so ``p`` is too close). False proves
+        nothing."""
+        d = p1 - p0
+        t = _WITNESS_T[0][None, :]
+        x = p0[0] + t * d[:, :1]
+        y = p0[1] + t * d[:, 1:]
+        c = np.clip(x.astype(np.int64), 0, self.cols - 1)
+        r = np.clip(y.astype(np.int64), 0, self.rows - 1)
+        off = np.hypot(x - (c + 0.5), y - (r + 0.5))
+        return (self.centre[r, c] + off < margin).any(axis=1)
+
+
+def segment_clearance(occupied, p0, p1, discs=()) -> float:
+    """Exact distance [cells] from the segment between the centres of cells ``p0``
+    and ``p1`` (``(row, col)``) to the blocked squares, the map border and the edges
+    of ``discs`` (``(x, y, r)`` in cells; 0 when it touches a square). Independent
+    of :func:`segment_free`, which is the exact test at margin 0 in integer
+    arithmetic."""
+    sq = _Squares(occupied, discs)
+    a = (p0[1] + 0.5, p0[0] + 0.5)
+    b = (p1[1] + 0.5, p1[0] + 0.5)
+    return sq.clearance(a, b, reach=float(sq.rows + sq.cols))
+
+
 def segment_free(occupied, p0, p1) -> bool:
     """Whether the segment between the centres of cells ``p0`` and ``p1`` is free.
 
@@ -115,17 +213,23 @@ def segment_free(occupied, p0, p1) -> bool:
     return _Blocked(occupied).free(p0, p1)
 
 
-def los_prune(occupied, cells) -> np.ndarray:
+def los_prune(occupied, cells, margin: float = 0.0, discs=()) -> np.ndarray:
     """Greedy line-of-sight pruning of a vertex path.
 
     From the current key node Q_i, the next key node is the farthest later vertex Q_x
-    whose segment from Q_i is free (:func:`segment_free`); if none is, the next vertex
-    is kept anyway (so a path that itself touches blocked cells, e.g. after inflation,
-    is returned unchanged there). Repeats from Q_x until the goal.
+    whose segment from Q_i is free: it touches no blocked square
+    (:func:`segment_free`) or, with ``margin > 0``, it keeps a distance of at least
+    ``margin`` from every blocked square and the map border
+    (:func:`segment_clearance`). If none is, the next vertex is kept anyway (so a
+    path that itself comes closer, e.g. near a start inside the inflated zone, is
+    returned unchanged there). Repeats from Q_x until the goal.
 
     Args:
         occupied: bool ``[rows, cols]``.
         cells: int ``[n, 2]`` (row, col) path vertices.
+        margin: [cells] clearance the segments keep (0: the exact touching test).
+        discs: ``(x, y, r)`` discs [cells] the segments keep ``margin`` from too
+            (with ``margin > 0``).
 
     Returns:
         int ``[k, 2]`` key nodes, a subsequence of ``cells`` with the same endpoints.
@@ -135,20 +239,38 @@ def los_prune(occupied, cells) -> np.ndarray:
     if n < 3:
         return cells.copy()
     occ = np.asarray(occupied, dtype=bool)
-    test = _Blocked(occ).free
-    pts = cells.tolist()
     centres = cells[:, ::-1] + 0.5  # (x, y) [cells]
+    if margin > 0:
+        squares = _Squares(occ, discs)
+
+        def test(i, j):
+            return squares.clearance(centres[i], centres[j], margin) >= margin
+
+        def reject(i, cand):
+            return squares.witness_blocked(centres[i], centres[cand], margin)
+    else:
+        free = _Blocked(occ).free
+        pts = cells.tolist()
+
+        def test(i, j):
+            return free(pts[i], pts[j])
+
+        def reject(i, cand):
+            # first the 3 half-cell samples next to Q_i, then all of them
+            out = _witness_blocked(occ, centres[i], centres[cand], _NEAR_S)
+            rest = ~out
+            out[rest] = _witness_blocked(occ, centres[i], centres[cand[rest]])
+            return out
+
     keep = [0]
     i = 0
     while i < n - 1:
         nxt = i + 1
         cand = np.arange(n - 1, i + 1, -1)  # farthest first
-        if len(cand):  # first the 3 half-cell samples next to Q_i, then all of them
-            cand = cand[~_witness_blocked(occ, centres[i], centres[cand], _NEAR_S)]
         if len(cand):
-            cand = cand[~_witness_blocked(occ, centres[i], centres[cand])]
+            cand = cand[~reject(i, cand)]
         for j in cand.tolist():
-            if test(pts[i], pts[j]):
+            if test(i, j):
                 nxt = j
                 break
         keep.append(nxt)
@@ -176,19 +298,24 @@ def _witness_blocked(occ: np.ndarray, p0: np.ndarray, p1: np.ndarray,
     return occ[r, c].any(axis=1)
 
 
-def extract_key_nodes(grid: GridMap, cells, margin: float = 0.0) -> np.ndarray:
+def extract_key_nodes(grid: GridMap, cells, margin: float = 0.0, discs=()):
     """Key nodes of a cell path: collinear removal, then :func:`los_prune`.
 
     Args:
         grid: the map.
         cells: int ``[n, 2]`` (row, col) cell path.
-        margin: clearance [m]: the line-of-sight test uses ``inflate(grid, margin)``.
+        margin: clearance [m] every key-node segment keeps from the blocked squares
+            (exact, :func:`segment_clearance`; 0: segments may not touch them).
+        discs: ``(x, y, r)`` [m] discs the segments keep ``margin`` from too.
 
     Returns:
         int ``[k, 2]`` key cells, first = start, last = goal.
     """
-    occ = inflate(grid, margin).occupied if margin > 0 else grid.occupied
-    return los_prune(occ, remove_collinear(cells))
+    res, (ox, oy) = grid.resolution, grid.origin
+    in_cells = [((x - ox) / res, (y - oy) / res, r / res) for x, y, r in discs]
+    return los_prune(
+        grid.occupied, remove_collinear(cells), margin / res, in_cells
+    )
 
 
 def pad_key_nodes(xy, max_nodes: int) -> KeyNodes:

@@ -1,7 +1,10 @@
 """Mission figures and the mission GIF (matplotlib Agg canvas, Pillow writer).
 
-Every writer renders to a temporary file beside the target and moves it into place
-(:func:`jaxnav.atomic.atomic_path`), so a reader never sees a half-written file.
+Every run is drawn with its recovery modes (markers on the trajectory where the
+robot rotated in place, backed up, waited or evaded) and its replans (the new
+routes, thin, and where they were made). Every writer renders to a temporary file
+beside the target and moves it into place (:func:`jaxnav.atomic.atomic_path`), so a
+reader never sees a half-written file.
 """
 
 from __future__ import annotations
@@ -20,6 +23,10 @@ from jaxnav.planning.geometry import arc_lengths, polyline_curvature, turn_angle
 from jaxnav.plot.grid import draw_grid
 
 __all__ = ["plot_mission", "plot_missions", "plot_curvature", "animate_mission"]
+
+# recovery mode (jaxnav.mission.aids.MODES, 0 = drive) -> marker colour
+_MODE_COLOURS = {1: "magenta", 2: "saddlebrown", 3: "gold", 4: "crimson"}
+_MODE_NAMES = ("drive", "rotate", "backup", "wait", "evade")
 
 
 def _save(fig: Figure, path) -> Path:
@@ -52,7 +59,19 @@ def _draw_run(ax, result, color, label, plan_color=None, plan_label=None):
     if plan_color and result.plan is not None and result.plan.success:
         k = np.asarray(result.plan.key_xy)
         ax.plot(k[:, 0], k[:, 1], "--", color=plan_color, lw=1.2, label=plan_label)
+    for i, (step, route) in enumerate(getattr(result, "replans", ())):
+        route = np.asarray(route)
+        ax.plot(route[:, 0], route[:, 1], "-", color="tab:green", lw=0.7,
+                label="replanned route" if i == 0 else None)  # fmt: skip
+        ax.plot(*traj[min(step, len(traj) - 1), :2], "x", color="tab:green", ms=7)
     ax.plot(traj[:, 0], traj[:, 1], "-", color=color, lw=1.8, label=label)
+    if traj.shape[1] > 5:  # the recovery modes
+        modes = traj[:, 5].astype(int)
+        for mode, colour in _MODE_COLOURS.items():
+            on = modes == mode
+            if on.any():
+                ax.plot(traj[on, 0], traj[on, 1], ".", color=colour, ms=3,
+                        label=_MODE_NAMES[mode])  # fmt: skip
     ax.plot(traj[0, 0], traj[0, 1], "go", ms=6)
     goal = result.scenario.goal if result.scenario is not None else traj[-1, :2]
     ax.plot(goal[0], goal[1], "b*", ms=10)
@@ -87,7 +106,8 @@ def plot_mission(grid: GridMap, result, path, title: str | None = None, paths=()
 
 
 def plot_missions(grid: GridMap, results, labels, path, title: str = ""):
-    """PNG of several runs side by side (e.g. traditional vs improved DWA)."""
+    """PNG of several runs side by side (e.g. traditional vs improved DWA, or the
+    paper as written vs the planning aids)."""
     fig = Figure(figsize=(5.5 * len(results), 5))
     for i, (res, label) in enumerate(zip(results, labels, strict=True)):
         ax = fig.add_subplot(1, len(results), i + 1)

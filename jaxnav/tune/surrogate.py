@@ -106,19 +106,7 @@ def soft_control(state, target, obstacles, cmap, weights, robot, cfg, temperatur
         samples), or the DWA's braking command when no sample is admissible.
     """
     vel, info = dwa.select_control(state, target, obstacles, cmap, weights, robot, cfg)
-    adm = info.admissible
-    # temperature in units of the admissible scores' standard deviation: the softmax,
-    # like the argmax, ignores the weights' overall scale (E is linear in them)
-    # (inadmissible scores are -1e30: replaced before any arithmetic, as where's
-    # other branch still enters the gradient)
-    n = jnp.maximum(jnp.sum(adm), 1)
-    mean = jnp.sum(jnp.where(adm, info.score, 0.0)) / n
-    centred = jnp.where(adm, info.score - mean, 0.0)
-    scale = temperature * jnp.sqrt(jnp.sum(centred * centred) / n + 1e-24)
-    logits = jnp.where(adm, centred / scale, -1e30)
-    p = jax.nn.softmax(logits)
-    soft = p @ info.vels
-    return jnp.where(info.any_admissible, soft, vel)
+    return dwa.soft_select(info, vel, temperature)
 
 
 def _safe_norm(d):

@@ -34,7 +34,9 @@ def test_subdivided_clearance_map_bounds_the_corner_over_read():
     occ = np.zeros((5, 5), bool)
     occ[2, 2] = True  # one 1 m square at x, y in [2, 3]
     cmap = make_clearance_map(make_grid(occ, resolution=1.0))
-    assert cmap.field.shape == (22, 22) and float(cmap.resolution) == 0.25
+    # f = 5 (odd, so cell centres are sub-cell centres): 0.2 m sub-cells
+    assert cmap.field.shape == (27, 27)
+    assert float(cmap.resolution) == np.float32(0.2)
     rng = np.random.default_rng(3)
     xy = rng.uniform(0.6, 4.4, (4000, 2))
     gap = np.maximum(np.abs(xy - 2.5) - 0.5, 0.0)
@@ -43,9 +45,20 @@ def test_subdivided_clearance_map_bounds_the_corner_over_read():
     exact = np.minimum(exact, wall)  # the border counts as blocked
     inside = exact > 0
     got = np.asarray(_lookup(cmap, jnp.asarray(xy, jnp.float32)))
-    assert np.max(got[inside] - exact[inside]) <= 0.31 * 0.25  # over-read: unsafe
+    assert np.max(got[inside] - exact[inside]) <= 0.31 * 0.2  # over-read: unsafe
     # under-reads (conservative) come from ridges between two obstacles
-    assert np.max(exact[inside] - got[inside]) <= 0.6 * 0.25
+    assert np.max(exact[inside] - got[inside]) <= 0.6 * 0.2
+
+
+def test_clearance_map_is_exact_on_the_ridge_of_a_one_cell_gap():
+    # a gap of one 1 m cell between two blocks: its centre line has clearance 0.5 m,
+    # the value the configuration-space planner tests; an even subdivision read it
+    # half a sub-cell too low there (0.375 m with 0.25 m sub-cells)
+    occ = np.zeros((3, 7), bool)
+    occ[0, 3] = occ[2, 3] = True
+    cmap = make_clearance_map(make_grid(occ, resolution=1.0))
+    line = jnp.asarray([[x, 1.5] for x in np.linspace(3.1, 3.9, 9)], jnp.float32)
+    np.testing.assert_allclose(np.asarray(_lookup(cmap, line)), 0.5, atol=1e-6)
 
 
 def test_jax_lookup_equals_the_numpy_lookup():

@@ -8,7 +8,7 @@ import json
 import pytest
 
 from jaxnav.experiments import paper
-from jaxnav.experiments.random_suite import METHODS
+from jaxnav.experiments.random_suite import CONFIGS, METHODS
 
 
 def _rows(folder, name):
@@ -38,20 +38,23 @@ def test_reproduce_quick_writes_all_files(quick_run):
     assert {r["table"] for r in tables} == {"I", "II", "III"}
     assert all(r["success"] == "True" for r in tables)
     summary = list(_rows(tmp_path, "random_summary"))
-    assert [r["method"] for r in summary] == list(METHODS)
+    assert [(r["config"], r["method"]) for r in summary] == [
+        (c, m) for c in CONFIGS for m in METHODS
+    ]
     missions = list(_rows(tmp_path, "random_scenarios"))
-    assert len(missions) == 3 * result["info"]["n_scenarios"]
+    assert len(missions) == 3 * len(CONFIGS) * result["info"]["n_scenarios"]
     saved = json.loads((tmp_path / "results.json").read_text())
     assert saved["versions"]["jax"] and saved["settings"]["quick"] is True
     report = (tmp_path / "report.md").read_text()
     assert "Tables I-III" in report and "Random scenarios" in report
-    # the figure scenarios behave as the paper's figures claim
-    assert result["figures"]["fig10"]["success"]
-    assert result["figures"]["fig7"]["success"]
-    assert all(any(v) for v in result["figures"]["fig7"]["discs_on_path"].values())
-    # Fig. 8: the traditional DWA is trapped by the cup, the fusion goes around it
-    assert result["figures"]["fig8_improved"]["success"]
-    assert not result["figures"]["fig8_traditional"]["success"]
+    # the figure scenarios behave as the paper's figures claim, as the paper wrote
+    # the method and with the planning aids
+    figs = result["figures"]
+    for name in ("fig7", "fig9", "fig10", "fig8_improved"):
+        assert figs[name]["success"] and figs[f"{name}_aids"]["success"], name
+    assert all(any(v) for v in figs["fig7"]["discs_on_path"].values())
+    # Fig. 8: the traditional DWA (paper-literal) is trapped by the cup
+    assert not figs["fig8_traditional"]["success"]
 
 
 def test_reproduce_resumes_finished_stages_and_recomputes_a_lost_one(

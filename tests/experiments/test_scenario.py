@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from jaxnav.experiments.scenario import ScenarioError, load_scenario, parse_scenario
+from jaxnav.mission.planner import Planner
 
 ROWS = ["@@@@@@@@", "@......@", "@..@@..@", "@......@", "@@@@@@@@"]
 
@@ -30,7 +31,7 @@ def test_parse_fills_defaults_and_reads_every_field():
     sc = parse_scenario(_base(), "s.toml")
     assert sc.grid.shape == (5, 8)
     assert sc.start == (1.5, 1.5, 0.0) and sc.goal == (6.5, 3.5)
-    assert sc.planner == "improved" and sc.robot_preset == "paper"
+    assert sc.planner == Planner() and sc.robot_preset == "paper"  # aids on
     assert sc.weights.heading == pytest.approx(0.4)
     assert sc.weights.smooth == pytest.approx(0.2)
     o0, o1 = sc.obstacles

@@ -29,6 +29,13 @@ def _metrics() -> MissionMetrics:
         key_idx=np.array([4, 1, 0], i32),
         n_braking=np.zeros(n, i32),
         obs_t_on=np.zeros((n, 4), f32),  # per obstacle: not a column
+        failure=np.array([0, 6, 3], i32),
+        n_rotate=np.zeros(n, i32),
+        n_backup=np.zeros(n, i32),
+        n_wait=np.zeros(n, i32),
+        n_evade=np.zeros(n, i32),
+        n_replans=np.array([0, 1, 2], i32),
+        n_lookahead=np.zeros(n, i32),
     )
 
 
@@ -36,6 +43,8 @@ def test_metric_rows_take_every_per_mission_field_as_a_python_value():
     rows = tables.metric_rows(_metrics())
     assert list(rows[0]) == [f for f in MissionMetrics._fields if f != "obs_t_on"]
     assert rows[1]["reason"] == "collision" and rows[2]["reason"] == "stuck"
+    assert rows[0]["failure"] == "none" and rows[1]["failure"] == "collision (dynamic)"
+    assert rows[2]["failure"] == "oscillating" and rows[2]["n_replans"] == 2
     assert type(rows[0]["success"]) is bool and type(rows[0]["steps"]) is int
     assert rows[0]["time_s"] == 1.0 and type(rows[0]["time_s"]) is float
     assert rows[2]["mean_abs_dw"] == float(np.float32(0.1))  # float32 value, exactly

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from jaxnav.mission.result import simulate
-from jaxnav.mission.spec import REASONS, MissionConfig
+from jaxnav.mission.spec import FAILURES, REASONS, MissionConfig
 from tests.helpers import ROOM_POPUP, room_scenario
 
 CFG = MissionConfig(max_steps=400, max_key_nodes=16)  # shared: one compile
@@ -78,5 +78,7 @@ def test_json_has_the_cli_contract(fusion_popup):
                 "min_clearance", "steps", "trajectory"):  # fmt: skip
         assert key in out
     assert len(out["trajectory"]) == out["steps"] + 1
-    assert all(len(row) == 5 for row in out["trajectory"])
-    assert out["reason"] in REASONS
+    # x, y, theta, v, w and the recovery mode (TRAJECTORY_COLUMNS)
+    assert all(len(row) == 6 for row in out["trajectory"])
+    assert out["reason"] in REASONS and out["failure"] in FAILURES
+    assert set(out["recoveries"]) == {"rotate", "backup", "wait", "evade"}

@@ -152,18 +152,21 @@ def test_los_prune_output_is_a_free_subsequence(seed, n):
             assert sampled_crossings(occ, [a, b]) == 0
 
 
-def test_extract_key_nodes_margin_uses_inflated_map():
+def test_extract_key_nodes_margin_is_the_exact_segment_clearance():
     occ = np.zeros((9, 9), bool)
-    occ[6, 5] = True  # a margin of 0.6 m also blocks its 4-neighbour (5, 5)
+    occ[6, 5] = True  # the square x in [5, 6], y in [6, 7]
     grid = make_grid(occ)
     path = [(3, c) for c in range(1, 8)] + [(4, 7), (5, 7)]
-    # centres (1.5, 3.5) -> (7.5, 5.5): y in [4.83, 5.17] over column 5, so the
-    # shortcut clears (6, 5) but touches (5, 5)
+    # the shortcut (1.5, 3.5) -> (7.5, 5.5) passes the corner (6, 6) at 3 / sqrt(10)
+    gap = 3 / np.sqrt(10)
+    assert keynodes.segment_clearance(occ, (3, 1), (5, 7)) == pytest.approx(gap)
+    shortcut, detour = [(3, 1), (5, 7)], [(3, 1), (3, 7), (5, 7)]
+    np.testing.assert_array_equal(keynodes.extract_key_nodes(grid, path), shortcut)
     np.testing.assert_array_equal(
-        keynodes.extract_key_nodes(grid, path), [(3, 1), (5, 7)]
+        keynodes.extract_key_nodes(grid, path, margin=gap - 1e-6), shortcut
     )
     np.testing.assert_array_equal(
-        keynodes.extract_key_nodes(grid, path, margin=0.6), [(3, 1), (3, 7), (5, 7)]
+        keynodes.extract_key_nodes(grid, path, margin=gap + 1e-6), detour
     )
 
 

@@ -24,33 +24,38 @@ def test_planner_options_by_name():
         route.planner_options("fast")
 
 
-def test_global_plan_targets_end_at_the_exact_goal():
+def test_global_plan_targets_and_route_end_at_the_exact_goal():
     grid = rows_to_grid(ROOM_ROWS)
     start, goal = (2.5, 6.0), (15.3, 6.2)
-    targets, plan = route.global_plan(grid, start, goal, "improved", margin=0.2)
+    targets, dense, plan = route.global_plan(grid, start, goal, "improved", margin=0.2)
     assert plan.success and len(targets) == len(plan.key_xy) - 1
     np.testing.assert_array_equal(targets[-1], goal)
     np.testing.assert_array_equal(targets[:-1], plan.key_xy[1:-1])
+    # the dense route: the exact start, the cell path, the exact goal
+    np.testing.assert_array_equal(dense[0], start)
+    np.testing.assert_array_equal(dense[1:-1], plan.xy[:-1])
+    np.testing.assert_array_equal(dense[-1], goal)
     # "none": straight to the goal, no plan
-    targets, plan = route.global_plan(grid, start, goal, "none")
+    targets, dense, plan = route.global_plan(grid, start, goal, "none")
     assert plan is None and targets.tolist() == [list(goal)]
+    assert dense.tolist() == [list(start), list(goal)]
 
 
 def test_global_plan_applies_the_margin_to_key_node_options_only():
     grid = rows_to_grid(ROOM_ROWS)
     start, goal = (2.5, 6.0), (15.5, 6.0)
     options = AStarOptions.improved()
-    _, wide = route.global_plan(grid, start, goal, options, margin=0.9)
-    _, narrow = route.global_plan(grid, start, goal, options, margin=0.0)
+    wide = route.global_plan(grid, start, goal, options, margin=0.9).plan
+    narrow = route.global_plan(grid, start, goal, options, margin=0.0).plan
     assert wide.length >= narrow.length
     trad = AStarOptions.traditional()
-    _, a = route.global_plan(grid, start, goal, trad, margin=0.9)
-    _, b = route.global_plan(grid, start, goal, "traditional")
+    a = route.global_plan(grid, start, goal, trad, margin=0.9).plan
+    b = route.global_plan(grid, start, goal, "traditional").plan
     np.testing.assert_array_equal(a.key_xy, b.key_xy)
 
 
 def test_a_failed_plan_heads_straight_for_the_goal():
     grid = rows_to_grid(["..@..", "..@..", "..@.."])
-    targets, plan = route.global_plan(grid, (0.5, 0.5), (4.5, 0.5), "traditional")
+    targets, _, plan = route.global_plan(grid, (0.5, 0.5), (4.5, 0.5), "traditional")
     assert not plan.success and plan.reason == "unreachable"
     assert targets.tolist() == [[4.5, 0.5]]

@@ -1,0 +1,209 @@
+"""The planning aids of the closed loop, for one robot (JAX): route guidance,
+recovery commands and the tests that trigger them. Switches and settings are the
+leaves of :class:`~jaxnav.mission.spec.Aids`; :mod:`jaxnav.mission.loop` applies
+them, and with all of them off it is the paper's loop.
+
+* Guidance: the target is the current key node (the paper); or the look-ahead point
+  of the dense route (:func:`route_target`), either when the straight way to the key
+  node is not clear (:func:`segment_clear`) or always.
+* Recovery modes of the carry: ``ROTATE`` in place toward the target while the
+  heading error exceeds ``rotate_angle`` (until below a quarter of it); ``BACKUP``
+  for ``backup_time`` when stalled with no admissible forward sample (robots with
+  ``v_min < 0`` only); ``WAIT`` while a seen moving disc will cross the way to the
+  target (:func:`wait_needed`); ``EVADE`` while a seen moving disc is on a
+  collision course with the robot (:func:`threats`): get out of its way
+  (:func:`flee_command`). Commands come from the DWA's admissible samples or its
+  braking command (:func:`recovery_command`), so a recovery step is as safe as a
+  DWA step.
+* Replanning requests (:func:`blocked_ahead` and the loop's progress clock) are
+  served by the host between scan chunks (:mod:`jaxnav.mission.replan`).
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from jaxnav.control.clearance import lookup_clearance
+from jaxnav.control.dynamics import sinc
+from jaxnav.types import ClearanceMap, Route
+
+__all__ = [
+    "DRIVE",
+    "ROTATE",
+    "BACKUP",
+    "WAIT",
+    "EVADE",
+    "MODES",
+    "segment_clear",
+    "route_target",
+    "threats",
+    "wait_needed",
+    "flee_command",
+    "blocked_ahead",
+    "recovery_command",
+]
+
+DRIVE, ROTATE, BACKUP, WAIT, EVADE = range(5)
+MODES = ("drive", "rotate", "backup", "wait", "evade")
+N_SIGHT = 12  # clearance samples of a line-of-sight check
+N_AHEAD = 24  # route points examined ahead of the robot
+WAIT_HORIZON = 4.0  # [s] how far ahead a crossing disc is predicted
+FLEE_HORIZON = 6.0  # [s] how far ahead EVADE predicts its arcs and the threats
+_FLEE_STEPS = 12
+_FAR = 1e6
+_STILL = 0.02  # [m/s] a disc slower than this is at rest
+_MIN_AHEAD = 0.25  # [m] a look-ahead point nearer than this to the robot is no aim
+
+
+def _disc_segment_gap(a, b, xy, radius, on):
+    """f32[n]: distance from segment ``a -> b`` to each disc's edge (``_FAR`` off)."""
+    d = b - a
+    den = jnp.maximum(jnp.sum(d * d), 1e-12)
+    t = jnp.clip(((xy - a[None]) @ d) / den, 0.0, 1.0)
+    near = a[None] + t[:, None] * d[None]
+    gap = jnp.sqrt(jnp.sum((xy - near) ** 2, axis=1)) - radius
+    return jnp.where(on, gap, _FAR)
+
+
+def segment_clear(cmap: ClearanceMap, a, b, need, xy, radius, on):
+    """Whether the segment ``a -> b`` [m] keeps ``need`` [m] from the static map (at
+    :data:`N_SIGHT` bilinear samples) and from the discs ``on`` (exact)."""
+    frac = jnp.linspace(0.0, 1.0, N_SIGHT, dtype=jnp.float32)[:, None]
+    pts = a[None] + frac * (b - a)[None]
+    static = jnp.min(lookup_clearance(cmap, pts)) >= need
+    return static & jnp.all(_disc_segment_gap(a, b, xy, radius, on) >= need)
+
+
+def route_target(pos, idx, route: Route, cmap, need, xy, radius, on, lookahead):
+    """Advance the route index and pick the look-ahead point.
+
+    Args:
+        pos: f32[2] robot position [m].
+        idx: int32 current route index (never decreases).
+        route: the dense route.
+        cmap, need, xy, radius, on: obstacles as for :func:`segment_clear`; where
+            the robot itself is closer than ``need`` to the map, its own clearance
+            is used instead (what it stands in cannot block its view).
+        lookahead: [m] arc length ahead of the robot's route point.
+
+    Returns:
+        ``(idx, target, seen)``: the new index (nearest of the next :data:`N_AHEAD`
+        points), the farthest point within ``lookahead`` in clear sight and at
+        least 0.25 m away (the point ``lookahead`` ahead if none is), and whether
+        one is.
+    """
+    last = route.n_valid - 1
+    j = jnp.minimum(idx + jnp.arange(N_AHEAD), last)
+    d2 = jnp.sum((route.xy[j] - pos[None]) ** 2, axis=1)
+    idx = j[jnp.argmin(d2)]
+    j = jnp.minimum(idx + jnp.arange(N_AHEAD), last)
+    pts = route.xy[j]
+    within = route.s[j] - route.s[idx] <= lookahead
+    here = lookup_clearance(cmap, pos)
+    need = jnp.minimum(need, here - 0.02)
+    clear = jnp.stack(
+        [segment_clear(cmap, pos, p, need, xy, radius, on) for p in pts]
+    )
+    away = jnp.sum((pts - pos[None]) ** 2, axis=1) >= _MIN_AHEAD**2
+    ok = within & clear & away
+    k = jnp.where(ok, jnp.arange(N_AHEAD), -1).max()  # the farthest ok point
+    blind = jnp.where(within, jnp.arange(N_AHEAD), 0).max()  # lookahead ahead
+    target = pts[jnp.where(k >= 0, k, blind)]
+    return idx, target, k >= 0
+
+
+def _closest_approach(pos, xy, vel):
+    """f32[n]: the least future distance [m] between ``pos`` and each disc centre
+    moving at constant velocity, and f32[n] the time [s] it is reached (>= 0)."""
+    d = xy - pos[None]
+    vv = jnp.maximum(jnp.sum(vel * vel, axis=1), 1e-12)
+    t = jnp.maximum(-jnp.sum(d * vel, axis=1) / vv, 0.0)
+    return jnp.sqrt(jnp.sum((d + vel * t[:, None]) ** 2, axis=1)), t
+
+
+def threats(pos, xy, vel, radius, on, need):
+    """bool[n]: seen moving discs that will pass the robot standing at ``pos``
+    closer than their radius plus ``need`` (at any future time)."""
+    moving = on & (jnp.sum(vel * vel, axis=1) > _STILL * _STILL)
+    d, _ = _closest_approach(pos, xy, vel)
+    return moving & (d < radius + need)
+
+
+def wait_needed(pos, target, xy, vel, radius, on, need):
+    """Whether a seen moving disc will cross the way ``pos -> target`` within
+    :data:`WAIT_HORIZON` seconds and none threatens the robot standing at ``pos``
+    (:func:`threats`; those call for :func:`flee_command` instead)."""
+    moving = on & (jnp.sum(vel * vel, axis=1) > _STILL * _STILL)
+    ts = jnp.linspace(0.0, WAIT_HORIZON, 9, dtype=jnp.float32)
+    crosses = jnp.zeros(xy.shape[0], bool)
+    for t in ts:
+        p = xy + vel * t
+        crosses |= _disc_segment_gap(pos, target, p, radius, moving) < need
+    return jnp.any(moving & crosses) & ~jnp.any(threats(pos, xy, vel, radius, on, need))
+
+
+def flee_command(state, info, cmap, xy, vel, radius, threat):
+    """The command of ``EVADE``: the sample whose constant-command arc keeps the
+    largest least gap, over the next :data:`FLEE_HORIZON` seconds, to the
+    threatening discs (``threat``) and to the static map, among the admissible
+    samples (among all valid ones when none is admissible: braking in place would
+    be hit). It looks further ahead than the DWA's horizon, which a slow robot needs
+    to get out of the way in time.
+
+    Returns:
+        f32[2] ``[v, w]``.
+    """
+    vels = info.vels
+    v, w = vels[:, 0:1], vels[:, 1:2]  # [N, 1]
+    t = jnp.linspace(0.5, FLEE_HORIZON, _FLEE_STEPS, dtype=jnp.float32)[None]
+    half = 0.5 * w * t  # [N, K] half the turn by t
+    chord = v * t * sinc(half)  # the exact arc, as dynamics.step
+    ang = state.pose[2] + half
+    px = state.pose[0] + chord * jnp.cos(ang)  # [N, K]
+    py = state.pose[1] + chord * jnp.sin(ang)
+    gap = jnp.full(px.shape, _FAR, jnp.float32)
+    for j in range(xy.shape[0]):
+        ox = xy[j, 0] + vel[j, 0] * t
+        oy = xy[j, 1] + vel[j, 1] * t
+        d = jnp.sqrt((px - ox) ** 2 + (py - oy) ** 2) - radius[j]
+        gap = jnp.minimum(gap, jnp.where(threat[j], d, _FAR))
+    gap = jnp.minimum(gap, lookup_clearance(cmap, jnp.stack([px, py], axis=-1)))
+    worst = jnp.min(gap, axis=1)  # [N]
+    usable = jnp.where(jnp.any(info.admissible), info.admissible, info.valid)
+    best = jnp.argmax(jnp.where(usable, worst, -_FAR))
+    return vels[best]
+
+
+def blocked_ahead(idx, route: Route, xy, vel, radius, on, need):
+    """Whether a seen disc at rest covers one of the next :data:`N_AHEAD` route
+    points (within its radius plus ``need``)."""
+    j = jnp.minimum(idx + jnp.arange(N_AHEAD), route.n_valid - 1)
+    pts = route.xy[j]
+    still = on & (jnp.sum(vel * vel, axis=1) <= _STILL * _STILL)
+    d = jnp.sqrt(jnp.sum((pts[:, None] - xy[None]) ** 2, axis=2)) - radius[None]
+    return jnp.any(still[None] & (d < need))
+
+
+def recovery_command(mode, info, heading_error, w_max, braking):
+    """The command of a recovery mode from the DWA's samples.
+
+    ``ROTATE``: the admissible sample with the least ``|v|``, then nearest to
+    ``w = clip(2 heading_error, +-w_max)``; ``BACKUP``: the admissible sample with the
+    most negative ``v`` (``w`` nearest 0), if one has ``v < 0``; ``WAIT``: the
+    braking command (``EVADE``: :func:`flee_command`). Falls back to ``braking``
+    when nothing qualifies.
+
+    Returns:
+        ``(vel, ok)``: f32[2] and whether the mode could act (False ends it).
+    """
+    vels, adm = info.vels, info.admissible
+    v, w = vels[:, 0], vels[:, 1]
+    w_des = jnp.clip(2.0 * heading_error, -w_max, w_max)
+    rot_cost = jnp.abs(v) * 1e3 + jnp.abs(w - w_des)
+    back_cost = v * 1e3 + jnp.abs(w)
+    cost = jnp.where(mode == ROTATE, rot_cost, back_cost)
+    usable = adm & jnp.where(mode == BACKUP, v < 0.0, True)
+    best = jnp.argmin(jnp.where(usable, cost, _FAR * 1e3))
+    any_ok = jnp.any(usable)
+    vel = jnp.where(any_ok & (mode != WAIT), vels[best], braking)
+    return vel, any_ok | (mode == WAIT)

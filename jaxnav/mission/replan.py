@@ -1,0 +1,90 @@
+"""Replanning between scan chunks (NumPy side): serve the missions' requests.
+
+A mission asks for a new plan by raising ``carry.replan``
+(:mod:`jaxnav.mission.loop`). Between two chunks of the batched scan
+(:func:`jaxnav.batch.simulate_flat`), :class:`Replanner` plans each asking mission
+again from its current position, with the discs it has seen marked as obstacles at
+their current positions (kept the planner's configuration-space clearance from, like
+the map: :mod:`jaxnav.planning.costmap`), and writes the new key nodes and route into
+that mission's spec; the mission restarts at its first key node. A mission that
+did not ask is untouched, so a mission's result does not depend on the batch it
+runs in. When no route exists with the discs marked, the old plan stays.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from jaxnav.mission.spec import make_route
+from jaxnav.planning.keynodes import pad_key_nodes
+from jaxnav.planning.route import global_plan
+
+__all__ = ["Replanner"]
+
+
+@dataclass
+class Replanner:
+    """Serves the replanning requests of a batch of missions.
+
+    Attributes:
+        grids: the static map of each mission (``B`` entries).
+        options: the :class:`~jaxnav.planning.astar.AStarOptions` of each
+            (``None``: no global planner; requests are dropped).
+        dt: [s] the step.
+        max_key_nodes: the specs' key-node slots.
+        max_route_points: the specs' route slots.
+        events: what it did, ``(mission, step, route [n, 2])`` per new plan.
+    """
+
+    grids: list
+    options: list
+    dt: float
+    max_key_nodes: int
+    max_route_points: int
+    events: list = field(default_factory=list)
+
+    @classmethod
+    def for_batch(cls, grids, options, cfg) -> Replanner:
+        """A replanner for a batch run with the static ``cfg``
+        (:class:`~jaxnav.mission.spec.MissionConfig`)."""
+        return cls(list(grids), list(options), cfg.dwa.dt, cfg.max_key_nodes,
+                   cfg.max_route_points)  # fmt: skip
+
+    def __call__(self, carry, specs):
+        """Serve the requests in ``carry`` (writable NumPy pytrees with a leading
+        batch axis); returns ``(carry, specs)``, updated in place."""
+        ask = np.flatnonzero(np.asarray(carry.replan) & ~np.asarray(carry.done))
+        for i in ask.tolist():
+            carry.replan[i] = False
+            if self.options[i] is not None:
+                self._replan(i, carry, specs)
+        return carry, specs
+
+    def _replan(self, i: int, carry, specs) -> None:
+        t = float(carry.steps[i]) * self.dt
+        pos = carry.state.pose[i, :2].astype(np.float64)
+        obs = specs.obstacles
+        seen = np.flatnonzero(carry.obs_seen[i] & carry.obs_on[i])
+        age = np.maximum(t - carry.obs_t_on[i], 0.0)
+        xy = obs.xy[i] + obs.vel[i] * age[:, None]
+        discs = [(*xy[j], float(obs.radius[i, j])) for j in seen]
+        plan = global_plan(
+            self.grids[i], pos, specs.goal[i], self.options[i], discs=discs
+        )
+        if plan.plan is None or not plan.plan.success:
+            return
+        if len(plan.targets) > self.max_key_nodes:
+            return
+        keys = pad_key_nodes(plan.targets, self.max_key_nodes)
+        specs.keys.xy[i], specs.keys.n_valid[i] = keys.xy, keys.n_valid
+        route = make_route(plan.route, self.max_route_points)
+        specs.route.xy[i], specs.route.s[i] = route.xy, route.s
+        specs.route.n_valid[i] = route.n_valid
+        carry.key_idx[i] = 0
+        carry.route_idx[i] = 0
+        legs = np.diff(np.concatenate([pos[None], plan.targets]), axis=0)
+        carry.best_remaining[i] = np.float32(np.hypot(*legs.T).sum())
+        carry.n_replans[i] += 1
+        self.events.append((i, int(carry.steps[i]), plan.route))

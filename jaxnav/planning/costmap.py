@@ -1,0 +1,199 @@
+"""The configuration space of a disc robot on a grid, and Nav2-style inflation costs.
+
+A robot disc of radius ``clearance`` (robot radius + safety distance) centred at a
+cell centre keeps the safety distance from every blocked square iff the exact
+distance from that centre to the blocked squares
+(:func:`jaxnav.maps.grid.clearance_field`) is ``>= clearance``: the same test the
+DWA applies to its poses (``gap >= safety``), and the DWA's clearance field is exact
+at every cell centre (:func:`jaxnav.maps.clearance.make_clearance_map`), so a route
+through free configuration-space cells never asks the DWA for an inadmissible pose.
+
+The inflation cost (Nav2's inflation layer) multiplies the length of every A* step
+into a cell whose clearance is ``d`` [m]::
+
+    1 + weight * exp(-decay * (d - clearance))     for d < radius,   1 beyond,
+
+so routes keep away from walls where there is room and still pass gaps that are just
+wide enough. ``weight = 0`` turns it off. Multipliers are >= 1, so the Euclidean
+heuristic stays admissible.
+
+Dynamic discs seen by a mission (when it replans) are obstacles too: a cell is
+blocked when its centre is closer than ``clearance`` to a disc's edge, and so is
+every A* step whose segment comes that close (:func:`disc_step_mask`: a disc,
+unlike a blocked square, can sit between two free centres); the clearance ``d`` of
+the inflation cost is the smaller of the two.
+
+Starts and goals inside the inflated zone (closer than ``clearance`` to a wall, in a
+free cell) are not refused: the free cells within ``2 * clearance`` of them are
+opened at :data:`ESCAPE_COST` times the step length, so the route leaves the zone by
+the shortest way.
+
+NumPy only (no jax).
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+
+from jaxnav.maps.grid import GridMap, clearance_field
+
+__all__ = [
+    "Inflation",
+    "ESCAPE_COST",
+    "cached_clearance",
+    "disc_clearance",
+    "clearance_with",
+    "blocked_cells",
+    "escape_cells",
+    "disc_step_mask",
+    "step_costs",
+]
+
+ESCAPE_COST = 10.0  # step-length multiplier inside the inflated zone near an endpoint
+
+_FIELDS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+@dataclass(frozen=True)
+class Inflation:
+    """Nav2-style inflation cost (see the module docstring); hashable config.
+
+    Attributes:
+        weight: extra cost at the edge of the configuration-space obstacle, relative
+            to the step length (0: off).
+        decay: [1/m] exponential decay with the clearance beyond ``clearance``
+            (Nav2's ``cost_scaling_factor``).
+        radius: [m] clearance at and beyond which the extra cost is 0 (Nav2's
+            ``inflation_radius``).
+    """
+
+    weight: float = 0.0
+    decay: float = 3.0
+    radius: float = 1.0
+
+    def __post_init__(self):
+        for name in ("weight", "decay", "radius"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"Inflation.{name} must be finite and >= 0, got {v!r}")
+
+    @property
+    def enabled(self) -> bool:
+        return self.weight > 0 and self.radius > 0
+
+
+def cached_clearance(grid: GridMap) -> np.ndarray:
+    """:func:`jaxnav.maps.grid.clearance_field` [m], computed once per (read-only)
+    grid object."""
+    field = _FIELDS.get(grid)
+    if field is None:
+        field = clearance_field(grid)
+        field.setflags(write=False)
+        _FIELDS[grid] = field
+    return field
+
+
+def disc_clearance(grid: GridMap, discs) -> np.ndarray | None:
+    """Float ``[rows, cols]``: distance [m] from each cell centre to the nearest
+    disc edge of ``discs`` (``(x, y, r)`` [m] each), or ``None`` without discs."""
+    if not len(discs):
+        return None
+    res, (ox, oy) = grid.resolution, grid.origin
+    x = ox + (np.arange(grid.cols) + 0.5) * res
+    y = oy + (np.arange(grid.rows) + 0.5) * res
+    out = np.full(grid.shape, np.inf)
+    for dx, dy, r in discs:
+        d = np.hypot(x[None, :] - dx, y[:, None] - dy) - r
+        out = np.minimum(out, d)
+    return out
+
+
+def clearance_with(grid: GridMap, discs=()) -> np.ndarray:
+    """[m] clearance of each cell centre to the map and to ``discs``."""
+    field = cached_clearance(grid)
+    near = disc_clearance(grid, discs)
+    return field if near is None else np.minimum(field, near)
+
+
+def blocked_cells(grid: GridMap, clearance: float, discs=()) -> np.ndarray:
+    """Bool ``[rows, cols]``: the blocked cells and the cells whose centre is closer
+    than ``clearance`` [m] to a blocked square, the map border or a disc edge of
+    ``discs`` (``(x, y, r)`` [m])."""
+    near = disc_clearance(grid, discs)
+    out = grid.occupied
+    if clearance > 0:
+        out = out | (cached_clearance(grid) < clearance)
+    if near is not None:
+        out = out | (near < clearance)
+    return out
+
+
+def escape_cells(grid: GridMap, blocked: np.ndarray, cells, clearance: float):
+    """Bool ``[rows, cols]``: for each endpoint ``(row, col)`` of ``cells`` that is
+    blocked in ``blocked`` but free in the map (inside the inflated zone), the free
+    cells within ``2 * clearance`` [m] of it that ``blocked`` blocks."""
+    out = np.zeros(grid.shape, bool)
+    reach = 2.0 * clearance / grid.resolution + 0.5  # [cells]
+    rr, cc = np.ogrid[: grid.rows, : grid.cols]
+    for r, c in cells:
+        r, c = int(r), int(c)
+        inside = 0 <= r < grid.rows and 0 <= c < grid.cols
+        if inside and blocked[r, c] and not grid.occupied[r, c]:
+            out |= ((rr - r) ** 2 + (cc - c) ** 2 <= reach * reach) & ~grid.occupied
+    return out & blocked
+
+
+def disc_step_mask(grid: GridMap, clearance: float, discs, directions) -> np.ndarray:
+    """uint8 ``[rows, cols]``: bit ``k`` set where the step from a cell centre in
+    direction ``directions[k]`` (``(d_row, d_col)``) passes closer than
+    ``clearance`` [m] to the edge of a disc ``(x, y, r)`` [m] (exact segment-to-centre
+    distance; only cells near a disc are tested)."""
+    out = np.zeros(grid.shape, np.uint8)
+    res, (ox, oy) = grid.resolution, grid.origin
+    for x, y, r in discs:
+        reach = (r + clearance) / res + 1.5  # [cells] the steps that can come close
+        c = (x - ox) / res - 0.5  # the disc centre in centre coordinates
+        q = (y - oy) / res - 0.5
+        c0, c1 = max(int(c - reach), 0), min(int(c + reach) + 1, grid.cols - 1)
+        r0, r1 = max(int(q - reach), 0), min(int(q + reach) + 1, grid.rows - 1)
+        if c0 > c1 or r0 > r1:
+            continue
+        rr, cc = np.mgrid[r0 : r1 + 1, c0 : c1 + 1].astype(float)
+        limit = (r + clearance) / res
+        for k, (dr, dc) in enumerate(directions):
+            den = dr * dr + dc * dc
+            t = np.clip(((c - cc) * dc + (q - rr) * dr) / den, 0.0, 1.0)
+            d = np.hypot(cc + t * dc - c, rr + t * dr - q)
+            out[r0 : r1 + 1, c0 : c1 + 1] |= ((d < limit) << k).astype(np.uint8)
+    return out
+
+
+def step_costs(
+    grid: GridMap, clearance: float, inflation: Inflation, escape=None, discs=()
+) -> np.ndarray | None:
+    """Float ``[rows, cols]``: the multiplier of the length of a step into each cell
+    (module docstring), or ``None`` when every multiplier is 1.
+
+    Args:
+        grid: the map.
+        clearance: [m] robot radius + safety.
+        inflation: the cost's shape.
+        escape: bool ``[rows, cols]`` cells opened around endpoints
+            (:func:`escape_cells`), charged :data:`ESCAPE_COST`.
+        discs: ``(x, y, r)`` [m] discs that count as obstacles.
+    """
+    if not inflation.enabled and (escape is None or not escape.any()):
+        return None
+    cost = np.ones(grid.shape)
+    if inflation.enabled:
+        d = clearance_with(grid, discs).astype(np.float64)
+        excess = np.maximum(d - clearance, 0.0)
+        extra = inflation.weight * np.exp(-inflation.decay * excess)
+        cost += np.where(d < inflation.radius, extra, 0.0)
+    if escape is not None:
+        cost[escape] = ESCAPE_COST
+    return cost
