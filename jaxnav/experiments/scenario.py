@@ -261,7 +261,7 @@ def parse_scenario(data: dict, source: str = "<dict>", base_dir=None) -> Scenari
     robot_t = ctx.section(data, "robot")
     ctx.table(robot_t, "robot", ("preset", *ROBOT_FIELDS))
     preset = robot_t.get("preset", "paper")
-    if preset not in _ROBOTS:
+    if not isinstance(preset, str) or preset not in _ROBOTS:  # (a list: unhashable)
         known = list(_ROBOTS)
         ctx.fail("robot.preset", preset, f"unknown robot preset (known: {known})")
     base = _ROBOTS[preset]
