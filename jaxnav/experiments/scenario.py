@@ -96,6 +96,7 @@ __all__ = [
     "BUILTIN_SCENARIOS",
     "scenario_needs",
     "parse_planner",
+    "AID_KEYS",
 ]
 
 ROBOT_FIELDS = RobotParams._fields
@@ -146,7 +147,7 @@ _OBSTACLE_RANGES = {
     "trigger": Range(0.0, math.inf, lo_open=True),  # inf: never by distance
 }
 # [planner] keys that set Planner fields ("global" sets its kind)
-_AID_KEYS = ("paper",) + tuple(f for f in PLANNER_FIELDS if f != "kind")
+AID_KEYS = ("paper",) + tuple(f for f in PLANNER_FIELDS if f != "kind")
 _ROBOTS = {"paper": presets.PAPER_ROBOT, "jackal": presets.JACKAL_ROBOT}
 
 
@@ -287,11 +288,11 @@ def parse_scenario(data: dict, source: str = "<dict>", base_dir=None) -> Scenari
     )
 
     planner_t = ctx.section(data, "planner")
-    ctx.table(planner_t, "planner", (*_PLANNER_DEFAULTS, *_AID_KEYS))
+    ctx.table(planner_t, "planner", (*_PLANNER_DEFAULTS, *AID_KEYS))
     kind = planner_t.get("global", _PLANNER_DEFAULTS["global"])
     if kind not in PLANNER_KINDS:
         ctx.fail("planner.global", kind, f"must be one of {PLANNER_KINDS}")
-    aid_t = {k: v for k, v in planner_t.items() if k in _AID_KEYS}
+    aid_t = {k: v for k, v in planner_t.items() if k in AID_KEYS}
     planner = parse_planner(ctx, aid_t, "planner", kind)
     ranges = {**_PLANNER_RANGES, "max_time": _time_range(preset)}
     opts = {

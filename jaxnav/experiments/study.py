@@ -17,8 +17,13 @@ as one mission. Every key is optional except ``suite.scenarios`` or ``suite.rand
     seed = 0                # first seed tried
     density = 0.1           # obstacle fraction of the 30 x 30 maps
     max_time = 120.0        # [s] mission time limit
+    [suite.barn]            # BARN's worlds (jaxnav.maps.barn), the jackal robot,
+    data = "../barn"        #   BARN's start, goal, 1 m goal radius and 100 s limit
+    worlds = "0:300:6"      # start:stop:step, or a list of world numbers
+    radius = 0.2            # [m] the robot disc (default: the jackal preset's)
+    safety = 0.1            # [m]
 
-    [[planners]]            # global-planner variants (default: each scenario's own)
+    [[planners]]            # planner variants (default: each scenario's own)
     name = "trad"           # column value in the results (default: kind)
     kind = "traditional"    # traditional | improved | none (straight to the goal)
     [[planners]]
@@ -28,6 +33,12 @@ as one mission. Every key is optional except ``suite.scenarios`` or ``suite.rand
     lam = 2.0               # its parameter (default 1; exp with lam = 1 is the paper)
     prune = true            # 5-of-8 direction pruning (default true)
     key_nodes = true        # line-of-sight key nodes (default true)
+    [[planners]]
+    name = "paper"
+    kind = "improved"
+    paper = true            # every planning aid off; any [planner] aid key of the
+                            #   scenario files (cspace, guidance, replan, ...) may
+                            #   be set per variant (jaxnav.mission.planner.Planner)
 
     [weights]               # crossed (Cartesian product); a number = one value;
     heading = [0.2, 0.4]    #   a missing term takes the paper's value
@@ -57,11 +68,27 @@ from jaxnav.experiments.config import (
     Validator,
     read_toml,
 )
-from jaxnav.experiments.scenario import WEIGHT_FIELDS, Scenario, load_scenario
-from jaxnav.planning.astar import WEIGHT_KINDS, AStarOptions, HeuristicWeight
+from jaxnav.experiments.scenario import (
+    AID_KEYS,
+    WEIGHT_FIELDS,
+    Scenario,
+    load_scenario,
+    parse_planner,
+)
+from jaxnav.maps import barn
+from jaxnav.mission.planner import Planner
+from jaxnav.planning.astar import WEIGHT_KINDS
 from jaxnav.planning.route import PLANNER_KINDS
 
-__all__ = ["PlannerVariant", "RandomSuite", "Study", "load_study", "parse_study"]
+__all__ = [
+    "PlannerVariant",
+    "RandomSuite",
+    "BarnSuite",
+    "Study",
+    "load_study",
+    "parse_study",
+    "parse_suite",
+]
 
 MAX_CHUNK = 2**20  # missions per compiled call (a sweep runs min(chunk, missions))
 MAX_SETTINGS = 100_000  # crossed weight settings
@@ -71,26 +98,18 @@ _DT = presets.paper_config().dt  # [s] the random suite's step
 
 @dataclass(frozen=True)
 class PlannerVariant:
-    """One global planner of the study (see the module docstring)."""
+    """One planner of the study: a name (labels the results) and a
+    :class:`~jaxnav.mission.planner.Planner`."""
 
     name: str
-    kind: str  # traditional | improved | none
-    weight: str = "exp"  # heuristic weight family (improved only)
-    lam: float = 1.0
-    prune: bool = True
-    key_nodes: bool = True
+    planner: Planner
 
-    def options(self) -> AStarOptions | None:
-        """The A* options (``None`` for ``kind = "none"``)."""
-        if self.kind == "none":
-            return None
-        if self.kind == "traditional":
-            return AStarOptions.traditional()
-        return AStarOptions.improved(
-            prune=self.prune,
-            weight=HeuristicWeight(self.weight, self.lam),
-            key_nodes=self.key_nodes,
-        )
+    @property
+    def kind(self) -> str:
+        return self.planner.kind
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, **self.planner.to_dict()}
 
 
 @dataclass(frozen=True)
@@ -102,6 +121,16 @@ class RandomSuite:
     seed: int = 0
     density: float = 0.1
     max_time: float = 120.0
+
+
+@dataclass(frozen=True)
+class BarnSuite:
+    """BARN's worlds as a suite (:mod:`jaxnav.maps.barn`; the jackal robot)."""
+
+    data: str  # the folder, as resolved
+    worlds: tuple[int, ...]
+    radius: float = barn.ROBOT_RADIUS  # [m]
+    safety: float = barn.ROBOT_SAFETY  # [m]
 
 
 @dataclass(frozen=True, eq=False)
@@ -117,6 +146,7 @@ class Study:
     random: RandomSuite | None
     planners: tuple[PlannerVariant, ...] | None  # None: each scenario's own planner
     weights: tuple[tuple[float, float, float, float], ...]  # WEIGHT_FIELDS order
+    barn: BarnSuite | None = None
 
     def to_dict(self) -> dict:
         """The resolved study as plain data (recorded with the results)."""
@@ -127,9 +157,10 @@ class Study:
             "scenarios": [s.to_dict() for s in self.scenarios],
             "scenario_refs": list(self.scenario_refs),
             "random": None if self.random is None else self.random.__dict__.copy(),
+            "barn": None if self.barn is None else self.barn.__dict__.copy(),
             "planners": None
             if self.planners is None
-            else [p.__dict__.copy() for p in self.planners],
+            else [p.to_dict() for p in self.planners],
             "weights": [dict(zip(WEIGHT_FIELDS, w, strict=True)) for w in self.weights],
         }
 
@@ -158,38 +189,7 @@ def parse_study(data: dict, source: str = "<dict>", base_dir=None, text="") -> S
     max_steps = ctx.integer(study_t, "study.max_steps", None, lo=1, hi=MAX_STEPS)
 
     suite_t = ctx.section(data, "suite", required=True)
-    ctx.table(suite_t, "suite", ("scenarios", "random"))
-    refs = suite_t.get("scenarios", [])
-    if not isinstance(refs, list) or not all(isinstance(r, str) for r in refs):
-        ctx.fail("suite.scenarios", refs, "must be a list of names or file paths")
-    base = Path(base_dir) if base_dir is not None else Path(".")
-    scenarios = []
-    for i, ref in enumerate(refs):
-        file = base / ref
-        try:
-            scenarios.append(load_scenario(file if file.is_file() else ref))
-        except ScenarioError as exc:
-            raise ScenarioError(
-                f"{source}: suite.scenarios[{i}] = {ref!r}: {exc}"
-            ) from None
-    random = None
-    if "random" in suite_t:
-        rt = suite_t["random"]
-        ctx.table(rt, "suite.random", ("n", "seed", "density", "max_time"))
-        random = RandomSuite(
-            n=ctx.integer(rt, "suite.random.n", None, 1, True, hi=MAX_RANDOM),
-            seed=ctx.integer(rt, "suite.random.seed", 0, lo=0, hi=2**63 - 1),
-            density=ctx.number(
-                rt, "suite.random", "density", 0.1, Range(0.0, 0.5, hi_open=True)
-            ),
-            max_time=ctx.number(
-                rt, "suite.random", "max_time", 120.0, Range(_DT, MAX_STEPS * _DT)
-            ),
-        )
-    if not scenarios and random is None:
-        raise ScenarioError(
-            f"{source}: [suite] needs scenarios = [...] or a [suite.random] table"
-        )
+    scenarios, refs, random, barn_suite = parse_suite(ctx, suite_t, "suite", base_dir)
     return Study(
         source=source,
         text=text,
@@ -198,8 +198,83 @@ def parse_study(data: dict, source: str = "<dict>", base_dir=None, text="") -> S
         scenarios=tuple(scenarios),
         scenario_refs=tuple(refs),
         random=random,
+        barn=barn_suite,
         planners=_planners(ctx, data.get("planners")),
         weights=_weights(ctx, ctx.section(data, "weights")),
+    )
+
+
+def parse_suite(ctx: Validator, t: dict, where: str, base_dir=None):
+    """``(scenarios, refs, random, barn)`` of a ``[suite]``-like table (``where``
+    names it in errors): scenario files, ``random`` and ``barn`` suites."""
+    ctx.table(t, where, ("scenarios", "random", "barn"))
+    refs = t.get("scenarios", [])
+    if not isinstance(refs, list) or not all(isinstance(r, str) for r in refs):
+        ctx.fail(f"{where}.scenarios", refs, "must be a list of names or file paths")
+    base = Path(base_dir) if base_dir is not None else Path(".")
+    scenarios = []
+    for i, ref in enumerate(refs):
+        file = base / ref
+        try:
+            scenarios.append(load_scenario(file if file.is_file() else ref))
+        except ScenarioError as exc:
+            raise ScenarioError(
+                f"{ctx.source}: {where}.scenarios[{i}] = {ref!r}: {exc}"
+            ) from None
+    random = None
+    if "random" in t:
+        rt, w = t["random"], f"{where}.random"
+        ctx.table(rt, w, ("n", "seed", "density", "max_time"))
+        random = RandomSuite(
+            n=ctx.integer(rt, f"{w}.n", None, 1, True, hi=MAX_RANDOM),
+            seed=ctx.integer(rt, f"{w}.seed", 0, lo=0, hi=2**63 - 1),
+            density=ctx.number(rt, w, "density", 0.1, Range(0.0, 0.5, hi_open=True)),
+            max_time=ctx.number(rt, w, "max_time", 120.0, Range(_DT, MAX_STEPS * _DT)),
+        )
+    barn_suite = _barn(ctx, t["barn"], f"{where}.barn", base) if "barn" in t else None
+    if not scenarios and random is None and barn_suite is None:
+        raise ScenarioError(
+            f"{ctx.source}: [{where}] needs scenarios = [...], a [{where}.random] or "
+            f"a [{where}.barn] table"
+        )
+    return tuple(scenarios), tuple(refs), random, barn_suite
+
+
+def _barn(ctx: Validator, t, where: str, base: Path) -> BarnSuite:
+    ctx.table(t, where, ("data", "worlds", "radius", "safety"))
+    folder = t.get("data")
+    if not isinstance(folder, str) or not folder:
+        ctx.fail(f"{where}.data", folder, "must be the path of BARN's folder")
+    path = Path(folder) if Path(folder).is_absolute() else base / folder
+    try:
+        n = barn.load_barn(path).n_worlds
+    except ValueError as exc:
+        ctx.fail(f"{where}.data", folder, str(exc))
+    worlds = t.get("worlds", f"0:{n}:1")
+    if isinstance(worlds, str):
+        parts = worlds.split(":")
+        try:
+            ints = [int(p) for p in parts]
+            if len(ints) not in (2, 3):
+                raise ValueError
+            picked = tuple(range(*ints))
+        except ValueError:
+            ctx.fail(f"{where}.worlds", worlds, "must be start:stop[:step] or a list")
+    elif isinstance(worlds, list) and all(
+        isinstance(w, int) and not isinstance(w, bool) for w in worlds
+    ):
+        picked = tuple(worlds)
+    else:
+        ctx.fail(f"{where}.worlds", worlds, "must be start:stop[:step] or a list")
+    bad = [w for w in picked if not 0 <= w < n]
+    if not picked or bad:
+        ctx.fail(f"{where}.worlds", worlds, f"must pick worlds in [0, {n})")
+    size = Range(0.0, 10.0, lo_open=True)
+    return BarnSuite(
+        data=str(path),
+        worlds=picked,
+        radius=ctx.number(t, where, "radius", barn.ROBOT_RADIUS, size),
+        safety=ctx.number(t, where, "safety", barn.ROBOT_SAFETY, Range(0.0, 10.0)),
     )
 
 
@@ -209,10 +284,9 @@ def _planners(ctx: Validator, items):
     if not isinstance(items, list) or not items:
         ctx.fail("planners", items, "must be a non-empty array of [[planners]] tables")
     out, names = [], set()
-    keys = ("name", "kind", "weight", "lam", "prune", "key_nodes")
     for i, t in enumerate(items):
         where = f"planners[{i}]"
-        ctx.table(t, where, keys)
+        ctx.table(t, where, ("name", "kind", *AID_KEYS))
         kind = t.get("kind")
         if kind not in PLANNER_KINDS:
             ctx.fail(f"{where}.kind", kind, f"must be one of {PLANNER_KINDS}")
@@ -222,16 +296,11 @@ def _planners(ctx: Validator, items):
         if name in names:
             ctx.fail(f"{where}.name", name, "is used twice (names label the results)")
         names.add(name)
-        weight = t.get("weight", "exp")
-        if weight not in WEIGHT_KINDS:
-            ctx.fail(f"{where}.weight", weight, f"must be one of {WEIGHT_KINDS}")
-        lam = ctx.number(t, where, "lam", 1.0, _LAM)
-        flags = {}
-        for k in ("prune", "key_nodes"):
-            flags[k] = t.get(k, True)
-            if not isinstance(flags[k], bool):
-                ctx.fail(f"{where}.{k}", flags[k], "must be true or false")
-        out.append(PlannerVariant(name, kind, weight, lam, **flags))
+        if t.get("weight", "exp") not in WEIGHT_KINDS:
+            ctx.fail(f"{where}.weight", t["weight"], f"must be one of {WEIGHT_KINDS}")
+        ctx.number(t, where, "lam", 1.0, _LAM)  # range checked with its key
+        aid_t = {k: v for k, v in t.items() if k not in ("name", "kind")}
+        out.append(PlannerVariant(name, parse_planner(ctx, aid_t, where, kind)))
     return tuple(out)
 
 

@@ -3,9 +3,11 @@
 chunks.
 
 :func:`run_study` plans each scenario once per planner variant (NumPy), then runs the
-missions ``study.chunk`` at a time through :func:`jaxnav.batch.simulate_list` (one
-compile for the whole study: every chunk has the same shapes; the last one is padded
-and the padding dropped). Output folder::
+missions ``study.chunk`` at a time through :func:`jaxnav.batch.simulate_list`,
+replanning those that ask between scan chunks (:mod:`jaxnav.mission.replan`). One
+compile per DWA configuration (the robot preset's sampling and the planner's
+readings; most studies have one): the missions of a configuration run in chunks of
+the same shapes, the last one padded and the padding dropped. Output folder::
 
     study.json       the study (file text and resolved values), versions, fingerprint
                      (the folder's manifest, :func:`jaxnav.experiments.records.claim`)
@@ -53,11 +55,14 @@ from jaxnav.experiments import records
 from jaxnav.experiments.config import ScenarioError
 from jaxnav.experiments.random_suite import study_scenarios
 from jaxnav.experiments.tables import mean_of, metric_rows, outcome_rates
+from jaxnav.maps import barn
 from jaxnav.maps.clearance import field_shape, make_clearance_map
+from jaxnav.mission.planner import Planner
+from jaxnav.mission.replan import Replanner
 from jaxnav.mission.spec import MissionConfig, make_params, make_spec, scenario_params
 from jaxnav.planning.route import global_plan
-from jaxnav.presets import paper_robot
-from jaxnav.types import Weights
+from jaxnav.presets import JACKAL_ROBOT, paper_robot, preset
+from jaxnav.types import RobotParams, Weights
 
 __all__ = [
     "RESULT_COLUMNS",
@@ -94,8 +99,16 @@ RESULT_COLUMNS = (
     "min_clearance",
     "steps",
     "n_braking",
+    "failure",
+    "n_rotate",
+    "n_backup",
+    "n_wait",
+    "n_evade",
+    "n_replans",
+    "score",
 )
-_SCAN_CHUNK = 200  # scan steps per compiled call inside simulate_flat
+_SCAN_CHUNK = 100  # scan steps per compiled call (replanning between them)
+_BARN_SWITCH = 0.5  # [m] key-node switch radius on BARN's 0.15 m cells
 _PART_KEY = b"jaxnav"  # parquet metadata key of a part's fingerprint
 
 
@@ -120,8 +133,10 @@ class _Case:
     obstacles: tuple
     robot: object  # RobotParams of floats
     params: object  # MissionParams
-    planner: str  # the scenario's own global planner
+    planner: Planner  # the scenario's own planner
     max_time: float
+    preset: str = "paper"  # the robot preset (its DWA sampling)
+    barn_length: float = math.nan  # [m] BARN's reference path (its score)
 
 
 def _cases(study) -> list[_Case]:
@@ -140,6 +155,7 @@ def _cases(study) -> list[_Case]:
                 params,
                 sc.planner,
                 sc.max_time,
+                sc.robot_preset,
             )
         )
     if study.random is not None:
@@ -160,8 +176,34 @@ def _cases(study) -> list[_Case]:
                     tuple(obs),
                     robot,
                     params,
-                    "improved",
+                    Planner(),
                     r.max_time,
+                )
+            )
+    if study.barn is not None:
+        b = study.barn
+        data = barn.load_barn(b.data)
+        robot = JACKAL_ROBOT._replace(radius=b.radius, safety=b.safety)
+        params = make_params(
+            switch_radius=_BARN_SWITCH,
+            goal_tolerance=barn.GOAL_RADIUS,
+            max_time=barn.TIME_LIMIT,
+        )
+        for w in b.worlds:
+            out.append(
+                _Case(
+                    f"barn-{w}",
+                    f"barn(world={w})",
+                    barn.barn_grid(data, w),
+                    barn.START,
+                    barn.GOAL,
+                    (),
+                    robot,
+                    params,
+                    Planner(),
+                    barn.TIME_LIMIT,
+                    "jackal",
+                    float(data.path_length[w]),
                 )
             )
     return out
@@ -175,48 +217,54 @@ def missions(study, cases=None):
         cases: its cases, if already made (the random suite is generated once).
 
     Returns:
-        ``(rows, specs, cmaps, cfg)``: one dict per mission (the study columns of
-        :data:`RESULT_COLUMNS` and ``spec``/``case_index`` for batching), the
-        :class:`~jaxnav.mission.spec.MissionSpec` per (scenario, planner), the
-        clearance map per scenario and the shared
-        :class:`~jaxnav.mission.spec.MissionConfig`.
+        ``(rows, specs, cmaps, cfgs, options)``: one dict per mission (the study
+        columns of :data:`RESULT_COLUMNS` and ``spec``, ``case_index`` and
+        ``group`` for batching), the :class:`~jaxnav.mission.spec.MissionSpec` and
+        A* options (for replanning) per (scenario, planner), the clearance map per
+        scenario, and the :class:`~jaxnav.mission.spec.MissionConfig` of each
+        group of missions that share a DWA configuration.
     """
     cases = _cases(study) if cases is None else cases
-    base = MissionConfig()
-    dt = base.dwa.dt
+    dt = MissionConfig().dwa.dt
     steps = study.max_steps or max(math.ceil(c.max_time / dt - 1e-9) for c in cases)
-    slots = max([base.dwa.max_obstacles] + [len(c.obstacles) for c in cases])
-    plans = []
+    slots = max([MissionConfig().dwa.max_obstacles] + [len(c.obstacles) for c in cases])
+    plans, groups = [], {}
     for ci, case in enumerate(cases):
-        variants = study.planners or [None]
-        for variant in variants:
-            opts = case.planner if variant is None else variant.options()
-            name = case.planner if variant is None else variant.name
-            planned = global_plan(
-                case.grid, case.start[:2], case.goal, opts, float(case.robot.radius)
-            )
-            targets, plan = planned[0], planned[-1]  # (targets, ..., plan)
-            plans.append((ci, name, targets, plan))
-    n_keys = max(len(t) for _, _, t, _ in plans)
-    cfg = MissionConfig(
-        dwa=replace(base.dwa, max_obstacles=slots),
-        max_steps=steps,
-        max_key_nodes=16 * math.ceil(n_keys / 16),
-    )
-    specs, rows = [], []
-    for si, (ci, name, targets, plan) in enumerate(plans):
+        for variant in study.planners or [None]:
+            planner = case.planner if variant is None else variant.planner
+            name = planner.kind if variant is None else variant.name
+            dwa = planner.dwa_config(preset(case.preset)[2])
+            dwa = replace(dwa, max_obstacles=slots)
+            group = groups.setdefault(dwa, len(groups))
+            robot = RobotParams(*map(float, case.robot))
+            opts = planner.astar_options(robot)
+            plan = global_plan(case.grid, case.start[:2], case.goal, opts)
+            plans.append((ci, name, planner, opts, plan, group))
+    n_keys = max(len(p[4].targets) for p in plans)
+    cfgs = [
+        MissionConfig(
+            dwa=dwa, max_steps=steps, max_key_nodes=16 * math.ceil(n_keys / 16)
+        )
+        for dwa in groups
+    ]
+    specs, options, rows = [], [], []
+    for si, (ci, name, planner, opts, plan, group) in enumerate(plans):
         case = cases[ci]
         specs.append(
             make_spec(
                 case.start,
                 case.goal,
-                targets,
+                plan.targets,
                 case.obstacles,
                 case.robot,
                 case.params,
-                cfg,
+                cfgs[group],
+                route=plan.route,
+                aids=planner.aids(),
             )
         )
+        options.append(opts)
+        result = plan.plan
         for w in study.weights:
             rows.append(
                 {
@@ -224,29 +272,30 @@ def missions(study, cases=None):
                     "case": case.name,
                     "case_source": case.source,
                     "planner": name,
-                    **dict(
-                        zip(
-                            ("heading", "velocity", "clearance", "smooth"),
-                            w,
-                            strict=True,
-                        )
-                    ),
-                    "plan_success": plan is None or bool(plan.success),
-                    "plan_length": float("nan") if plan is None else float(plan.length),
-                    "plan_turns": -1 if plan is None else int(plan.turns),
+                    **dict(zip(Weights._fields, w, strict=True)),
+                    "plan_success": result is None or bool(result.success),
+                    "plan_length": math.nan if result is None else float(result.length),
+                    "plan_turns": -1 if result is None else int(result.turns),
                     "spec": si,
                     "case_index": ci,
+                    "group": group,
                 }
             )
     cmaps = [make_clearance_map(c.grid) for c in cases]
-    return rows, specs, cmaps, cfg
+    return rows, specs, cmaps, cfgs, options
 
 
-def run_chunk(rows, specs, cmaps, shape, cfg, chunk: int) -> list[dict]:
-    """Run one chunk of missions (``rows`` of :func:`missions`, at most ``chunk``;
-    padded to ``chunk`` so every chunk has the same shapes) and return its result
-    rows (:data:`RESULT_COLUMNS`)."""
+def run_chunk(rows, specs, cmaps, shape, cfg, chunk: int, cases, options):
+    """Run one chunk of missions (``rows`` of :func:`missions`, at most ``chunk``,
+    all of one group, whose config is ``cfg``; padded to ``chunk`` so every chunk of
+    the group has the same shapes), replanning between scan chunks, and return its
+    result rows (:data:`RESULT_COLUMNS`)."""
     pad = rows + [rows[-1]] * (chunk - len(rows))  # fixed shape; padding dropped below
+    replanner = Replanner.for_batch(
+        [cases[r["case_index"]].grid for r in pad],
+        [options[r["spec"]] for r in pad],
+        cfg,
+    )
     met, _, _ = simulate_list(
         [specs[r["spec"]] for r in pad],
         [cmaps[r["case_index"]] for r in pad],
@@ -254,12 +303,19 @@ def run_chunk(rows, specs, cmaps, shape, cfg, chunk: int) -> list[dict]:
         cfg,
         chunk=_SCAN_CHUNK,
         shape=shape,
+        replanner=replanner,
     )
     study_columns = [c for c in RESULT_COLUMNS if c in rows[0]]
-    return [
-        {**{c: r[c] for c in study_columns}, **m}
-        for r, m in zip(rows, metric_rows(met), strict=False)
-    ]
+    out = []
+    for r, m in zip(rows, metric_rows(met), strict=False):
+        length = cases[r["case_index"]].barn_length
+        score = (
+            barn.score(m["success"], m["time_s"], length)
+            if length == length
+            else math.nan
+        )
+        out.append({**{c: r[c] for c in study_columns}, **m, "score": score})
+    return out
 
 
 def summarize(table):
@@ -278,9 +334,17 @@ def summarize(table):
                     f"{f}_success": mean_of(ok[f].tolist())
                     for f in ("time_s", "path_length", "mean_abs_dw")
                 },
+                "score": mean_of(g["score"].dropna().tolist()),
+                "main_failure": _main_failure(g["failure"].tolist()),
             }
         )
     return pd.DataFrame(groups)
+
+
+def _main_failure(failures) -> str:
+    """The most common failure class ("" when nothing failed)."""
+    failed = [f for f in failures if f != "none"]
+    return max(sorted(set(failed)), key=failed.count) if failed else ""
 
 
 def _strip_sources(data):
@@ -503,32 +567,36 @@ def run_study(
 
 
 def _run(study, out: Path, cases, progress: bool) -> SweepResult:
-    rows, specs, cmaps, cfg = missions(study, cases)
-    manifest = _manifest(study, rows, cfg)
+    rows, specs, cmaps, cfgs, options = missions(study, cases)
+    manifest = _manifest(study, rows, cfgs[0])
     _claim(out, manifest)
     fp = manifest["fingerprint"]
     shape = tuple(max(c.field.shape[i] for c in cmaps) for i in (0, 1))
     chunk = min(study.chunk, len(rows))
-    n_chunks = math.ceil(len(rows) / chunk)
+    # chunks of one group (DWA configuration) each, in the order of their missions
+    chunks = []
+    for g in range(len(cfgs)):
+        members = [r for r in rows if r["group"] == g]
+        chunks += [(g, members[i : i + chunk]) for i in range(0, len(members), chunk)]
     resumed = 0
     parts = []
-    bar = tqdm(
-        range(n_chunks), desc="sweep chunks", disable=not progress, file=sys.stderr
-    )
-    for c in bar:
-        chunk_rows = rows[c * chunk : (c + 1) * chunk]
+    bar = tqdm(chunks, desc="sweep chunks", disable=not progress, file=sys.stderr)
+    for c, (g, chunk_rows) in enumerate(bar):
         path = out / "parts" / f"part-{c:05d}.parquet"
         if _part_done(path, [r["mission"] for r in chunk_rows], fp):
             resumed += 1
         else:
-            done = run_chunk(chunk_rows, specs, cmaps, shape, cfg, chunk)
+            done = run_chunk(
+                chunk_rows, specs, cmaps, shape, cfgs[g], chunk, cases, options
+            )
             table = pd.DataFrame(done, columns=list(RESULT_COLUMNS))
             _write_parquet(table, path, fp)
         parts.append(path)
     bar.close()
     table = pd.concat([pd.read_parquet(p) for p in parts], ignore_index=True)
+    table = table.sort_values("mission", kind="stable", ignore_index=True)
     _write_parquet(table, out / "results.parquet")
     summary = summarize(table)
     with atomic_path(out / "summary.csv") as tmp:
         summary.to_csv(tmp, index=False)
-    return SweepResult(table, summary, out, n_chunks, resumed)
+    return SweepResult(table, summary, out, len(chunks), resumed)

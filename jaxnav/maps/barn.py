@@ -32,6 +32,8 @@ __all__ = [
     "GOAL_RADIUS",
     "TIME_LIMIT",
     "TEST_WORLDS",
+    "ROBOT_RADIUS",
+    "ROBOT_SAFETY",
     "EXIT_PAD",
     "BarnData",
     "load_barn",
@@ -45,6 +47,8 @@ GOAL = (-2.25, 13.0)  # start + (0, 10 m)
 GOAL_RADIUS = 1.0  # [m] success: the robot centre within this of the goal
 TIME_LIMIT = 100.0  # [s]
 TEST_WORLDS = tuple(range(0, 300, 6))  # the 50-world protocol
+ROBOT_RADIUS = 0.2  # [m] the disc of the Jackal (footprint 0.42 x 0.33 m)
+ROBOT_SAFETY = 0.1  # [m] BARN's DWA baseline's footprint padding
 EXIT_PAD = 10  # free cells added around the exit area
 _FIELD_END = 64  # k of the first row past the field (the exit area)
 _ORIGIN = (-4.5, 0.0)  # world corner of cell (k = 0, r = 0)

@@ -18,7 +18,9 @@ from jaxnav.experiments import records, study, sweep
 from jaxnav.experiments.scenario import ScenarioError, parse_scenario
 from jaxnav.maps.formats import write_movingai_map
 from jaxnav.maps.grid import make_grid
+from jaxnav.mission.planner import Planner
 from jaxnav.mission.result import simulate
+from jaxnav.planning.route import global_plan
 from tests.experiments.rooms import ROOM, STUDY, toml_room
 from tests.helpers import ROOM_ROWS
 
@@ -41,11 +43,12 @@ def test_study_crosses_weights_with_paper_defaults_and_lists_missions(first_run)
     st, _ = first_run
     assert len(st.weights) == 8  # 2 x 1 x 2 x 2, velocity from the paper preset
     assert all(w[1] == pytest.approx(0.1) for w in st.weights)
-    rows, specs, cmaps, cfg = sweep.missions(st)
+    rows, specs, cmaps, cfgs, options = sweep.missions(st)
     assert len(rows) == 1 * 2 * 8 and len(specs) == 2 and len(cmaps) == 1
     assert [r["mission"] for r in rows] == list(range(16))
     assert [r["planner"] for r in rows] == ["traditional"] * 8 + ["improved-lin2"] * 8
-    assert cfg.max_steps == 300  # max_time 30 s / dt 0.1 s
+    assert len(cfgs) == 1 and cfgs[0].max_steps == 300  # max_time 30 s / dt 0.1 s
+    assert len(options) == 2 and options[1].weight.kind == "linear"
 
 
 def test_sweep_rows_equal_single_missions(first_run):
@@ -169,7 +172,14 @@ def test_a_map_edit_is_refused_then_recomputed_never_answered_from_stale_parts(
     assert why in str(err.value) and "--fresh" in str(err.value)
     after = sweep.run_study(edited, tmp_path / "out", progress=False, fresh=True)
     assert after.n_resumed == 0
-    assert (after.table["plan_length"] > before.table["plan_length"]).all()
+    # planned again on the edited map, not answered from the old parts
+    edited_grid = edited.scenarios[0].grid
+    direct = global_plan(edited_grid, (2.5, 6.0), (15.5, 6.0), "traditional",
+                         clearance=0.4, inflation=Planner().astar_options(
+                             edited.scenarios[0].robot).inflation)  # fmt: skip
+    traditional = after.table[after.table["planner"] == "traditional"]
+    np.testing.assert_allclose(traditional["plan_length"], direct.plan.length)
+    assert not np.allclose(after.table["plan_length"], before.table["plan_length"])
 
 
 def test_a_part_of_another_study_is_recomputed_not_reused(first_run, tmp_path):
@@ -189,7 +199,7 @@ def test_chunks_are_never_larger_than_the_missions(first_run, tmp_path, monkeypa
     big = dataclasses.replace(st, chunk=200_000)
     calls = []
 
-    def record(rows, specs, cmaps, shape, cfg, chunk):
+    def record(rows, specs, cmaps, shape, cfg, chunk, *rest):
         calls.append((len(rows), chunk))
         raise KeyboardInterrupt
 
