@@ -37,7 +37,7 @@ __all__ = [
 
 KiB, MiB, GiB = 2**10, 2**20, 2**30
 
-RUNTIME = 384 * MiB  # the interpreter with NumPy, SciPy and JAX, and compiling
+RUNTIME = 640 * MiB  # the interpreter, NumPy, SciPy, JAX and compiling a mission
 MAP_CELL = 8  # held per map cell: the map and the planner's cached copies
 PLAN_CELL = 56  # transient per map cell: A* and its configuration space
 FIELD_BUILD_CELL = 48  # transient per field cell: the exact distance transform

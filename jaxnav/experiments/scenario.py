@@ -54,6 +54,13 @@ unknown keys are errors)::
 An obstacle is active from the first step at which ``t >= appear_at`` or the robot is
 within ``trigger`` of it, and then stays active, moving at (vx, vy) from (x, y).
 
+Every number has a range (``_ROBOT_RANGES``, ``_PLANNER_RANGES``,
+``_OBSTACLE_RANGES``; a robot field without a row must be finite): positions, angles,
+limits and weights are finite (``sensor_range``, ``stuck_time``, ``appear_at`` and
+``trigger`` may be ``inf``), ``max_time`` lies in [dt, 10^6 dt], ``map.resolution`` in
+[0.001, 100] m/cell, at most 10,000 obstacles; the start's robot disc may not overlap
+a blocked cell or the map border.
+
 Coordinates are world metres in the map's convention (:mod:`jaxnav.maps.grid`).
 Every error is a :class:`~jaxnav.experiments.config.ScenarioError` naming the file,
 the key (``obstacles[2].vx``) and the value. Parsing imports no jax.

@@ -46,9 +46,11 @@ as one mission. Every key is optional except ``suite.scenarios`` or ``suite.rand
     clearance = [0.3, 0.5]
     smooth = [0.0, 0.1, 0.2]
 
-Errors are :class:`~jaxnav.experiments.config.ScenarioError` naming the file, the
-key (``planners[1].lam``, ``weights.smooth[2]``) and the value. Parsing imports no
-jax; the scenarios themselves are loaded and validated by
+Bounds: ``chunk`` <= 2^20 (a sweep runs ``min(chunk, missions)``), ``max_steps`` <=
+10^6, ``suite.random.n`` <= 100,000, ``|lam|`` <= 100, at most 100,000 crossed weight
+settings. Errors are :class:`~jaxnav.experiments.config.ScenarioError` naming the
+file, the key (``planners[1].lam``, ``weights.smooth[2]``) and the value. Parsing
+imports no jax; the scenarios themselves are loaded and validated by
 :mod:`jaxnav.experiments.scenario`.
 """
 

@@ -487,7 +487,7 @@ def memory_needs(study, cases=None) -> list[memory.Need]:
     longest = max(cases, key=lambda c: c.max_time)
     steps = study.max_steps or math.ceil(longest.max_time / dt - 1e-9)
     needs, biggest, biggest_cells = [], None, 0
-    for i, case in enumerate(cases):  # the study's scenarios first, then random ones
+    for i, case in enumerate(cases):  # the study's scenarios first, then generated
         rows, cols = field_shape(case.grid)
         if i < len(study.scenarios):
             cause = (
@@ -495,8 +495,8 @@ def memory_needs(study, cases=None) -> list[memory.Need]:
                 f"map = {study.scenarios[i].map_ref!r} ({case.grid.cols} x "
                 f"{case.grid.rows} cells)"
             )
-        else:
-            cause = f"{study.source}: suite.random ({case.name})"
+        else:  # a random or BARN case: its source says which
+            cause = f"{study.source}: {case.name} ({case.source})"
         needs += memory.map_needs(case.grid.rows * case.grid.cols, rows * cols, cause)
         if rows * cols > biggest_cells:
             biggest, biggest_cells = cause, rows * cols
