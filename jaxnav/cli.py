@@ -212,9 +212,20 @@ def _cmd_scen(args) -> int:
 
 def _add_simulate(subparsers) -> None:
     p = subparsers.add_parser(
-        "simulate", help="run one closed-loop mission from a scenario TOML file"
+        "simulate",
+        help="run one closed-loop mission from a scenario TOML file",
+        description="Run one closed-loop mission. Robot presets ([robot] preset = "
+        "...): 'paper' (the paper's robot: v <= 1 m/s, 20 deg/s, 63 samples, 3 s "
+        "horizon) and 'jackal' (BARN's Clearpath Jackal: v <= 0.5 m/s, 1.57 rad/s, "
+        "105 samples, 2 s horizon); see jaxnav/presets.py. The planning aids are on "
+        "by default; --paper runs the paper's method as written.",
     )
     p.add_argument("scenario", help="a scenario .toml file or a built-in name (fig10)")
+    p.add_argument(
+        "--paper",
+        action="store_true",
+        help="every planning aid off: the paper's method as written",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE.png", help="write a figure of the run")
     p.add_argument("--gif", metavar="FILE.gif", help="write an animation of the run")
@@ -231,13 +242,19 @@ def _cmd_simulate(args) -> int:
     memory.check(scenario_needs(scenario), memory.resolve_budget(args.memory_budget))
     from jaxnav.mission.result import simulate
 
+    if args.paper:
+        from dataclasses import replace
+
+        from jaxnav.mission.planner import Planner
+
+        scenario = replace(scenario, planner=Planner.paper(scenario.planner.kind))
     result = simulate(scenario)
     out = result.to_json()
     if args.json:
         print(dumps(out))
     else:
-        for key in ("success", "collided", "reason", "time_s", "path_length",
-                    "min_clearance", "steps"):  # fmt: skip
+        for key in ("success", "collided", "reason", "failure", "time_s",
+                    "path_length", "min_clearance", "steps", "replans"):  # fmt: skip
             value = out[key]
             text = f"{value:.3f}" if isinstance(value, float) else str(value)
             print(f"{key:<14} {text}")
@@ -270,13 +287,23 @@ def _add_reproduce(subparsers) -> None:
         action="store_true",
         help="recompute every stage (default: reuse the stages saved in --out)",
     )
+    p.add_argument(
+        "--barn",
+        metavar="DIR",
+        help="also run BARN's 300 worlds from this folder (the 50-world protocol "
+        "among them), as the paper wrote the method and with the planning aids",
+    )
 
 
 def _cmd_reproduce(args) -> int:
     from jaxnav.experiments.paper import reproduce
 
     res = reproduce(
-        args.out, quick=args.quick, progress=not args.no_progress, fresh=args.fresh
+        args.out,
+        quick=args.quick,
+        progress=not args.no_progress,
+        fresh=args.fresh,
+        barn_dir=args.barn,
     )
     reused = res["settings"]["resumed_stages"]
     print(f"wrote {len(res['files'])} files to {args.out}/ (report: "

@@ -94,3 +94,17 @@ def count_compiles():
         yield events
     finally:
         jax.monitoring.unregister_event_duration_listener(listener)
+
+
+def point_to_squares(occ, xy):
+    """Brute force [cells]: distance from points ``xy`` ``[n, 2]`` (x = col, y = row,
+    in cells) to the nearest blocked unit square of ``occ`` and to the map border."""
+    occ = np.asarray(occ, bool)
+    xy = np.asarray(xy, float)
+    rows, cols = occ.shape
+    best = np.minimum.reduce([xy[:, 0], xy[:, 1], cols - xy[:, 0], rows - xy[:, 1]])
+    for y0, x0 in zip(*np.nonzero(occ), strict=True):
+        dx = np.maximum(np.maximum(x0 - xy[:, 0], xy[:, 0] - x0 - 1), 0.0)
+        dy = np.maximum(np.maximum(y0 - xy[:, 1], xy[:, 1] - y0 - 1), 0.0)
+        best = np.minimum(best, np.hypot(dx, dy))
+    return best

@@ -29,7 +29,10 @@ from tqdm import tqdm
 from jaxnav.experiments import records
 from jaxnav.experiments.random_suite import CONFIGS, DENSITY, random_study
 from jaxnav.experiments.scenario import load_scenario
-from jaxnav.experiments.tables import to_csv, to_markdown
+from jaxnav.experiments.study import parse_study
+from jaxnav.experiments.sweep import run_study
+from jaxnav.experiments.tables import mean_of, outcome_rates, to_csv, to_markdown
+from jaxnav.maps import barn
 from jaxnav.maps.builtin import builtin_map, paper_problems
 from jaxnav.mission.planner import Planner
 from jaxnav.mission.result import simulate
@@ -174,7 +177,7 @@ def figure_runs(out: Path, cfg: MissionConfig, progress: bool) -> dict:
     return results
 
 
-def report(tables, figs, study, versions, settings) -> str:
+def report(tables, figs, study, versions, settings, barn_rows=None) -> str:
     """The text of ``report.md``."""
     rows, summary, info = study
     fig_rows = [
@@ -219,11 +222,79 @@ def report(tables, figs, study, versions, settings) -> str:
         "higher and these weights made the DWA stall in front of obstacles. "
         "Results are reported as they come out.",
     ]
+    if barn_rows:
+        base = BARN_BASELINE
+        parts += [
+            "## BARN (jaxnav/maps/barn.py)",
+            "The jackal preset (radius 0.2 m + safety 0.1 m, v <= 0.5 m/s), the "
+            "paper's weights, BARN's start, goal, 1 m goal radius and 100 s limit; "
+            "one run per world (the simulation is deterministic; BARN's protocol "
+            "averages 10 Gazebo runs). `score`: BARN's `success * OT / clip(AT, 2 OT, "
+            "8 OT)`. The published move_base DWA baseline on the 50 protocol worlds: "
+            f"success {base['success']}, collision {base['collision']}, timeout "
+            f"{base['timeout']}; it sees the worlds only through a 2-D lidar, while "
+            "this planner is given the grid.",
+            to_markdown(barn_rows),
+        ]
     return "\n\n".join(parts) + "\n"
 
 
+BARN_BASELINE = {"success": 0.88, "collision": 0.048, "timeout": 0.072}  # move_base
+
+
+def barn_stage(barn_dir, out: Path, progress: bool, fresh: bool, worlds=None):
+    """BARN's worlds (default all 300) with the jackal robot and the paper's
+    weights, as the paper wrote the method and with the planning aids, as a sweep in
+    ``out/barn`` (resumable); returns the summary rows: per configuration, all the
+    worlds run and the 50-world protocol among them."""
+    worlds = list(range(300)) if worlds is None else list(worlds)
+    study = parse_study(
+        {
+            "study": {"chunk": 300},
+            "suite": {"barn": {"data": str(barn_dir), "worlds": worlds}},
+            "planners": [
+                {"name": "paper", "kind": "improved", "paper": True},
+                {"name": "aids", "kind": "improved"},
+            ],
+        },
+        source=f"jaxnav reproduce --barn {barn_dir}",
+    )
+    table = run_study(study, out / "barn", progress=progress, fresh=fresh).table
+    world = table["case"].str.removeprefix("barn-").astype(int)
+    rows = []
+    for config in CONFIGS:
+        for label, pick in (
+            (f"{len(worlds)} worlds", world >= 0),
+            ("50-world protocol", world.isin(barn.TEST_WORLDS)),
+        ):
+            g = table[(table["planner"] == config) & pick]
+            if not len(g):
+                continue
+            ok = g[g["success"]]
+            rows.append(
+                {
+                    "config": config,
+                    "worlds": label,
+                    "n": len(g),
+                    **outcome_rates(g["reason"].tolist()),
+                    "score": float(g["score"].mean()),
+                    "time_s_success": mean_of(ok["time_s"].tolist()),
+                    "main_failure": _most([f for f in g["failure"] if f != "none"]),
+                }
+            )
+    return rows
+
+
+def _most(items) -> str:
+    return max(sorted(set(items)), key=list(items).count) if items else ""
+
+
 def reproduce(
-    out_dir="reproduce_out", quick: bool = False, progress: bool = True, fresh=False
+    out_dir="reproduce_out",
+    quick: bool = False,
+    progress: bool = True,
+    fresh=False,
+    barn_dir=None,
 ):
     """Run the main job and write every output (see the module docstring).
 
@@ -233,14 +304,21 @@ def reproduce(
             missions); the figures still come from the full built-in scenarios.
         progress: tqdm progress bars on stderr.
         fresh: recompute every stage even if ``out_dir/stages`` holds it.
+        barn_dir: BARN's folder: add the BARN stage (:func:`barn_stage`; with
+            ``quick``, the first 10 protocol worlds only).
 
     Returns:
         A dict with ``tables``, ``figures``, ``summary``, ``info``, ``files`` and
         ``settings["resumed_stages"]``.
     """
-    t0 = time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    with records.folder_lock(out):  # one run at a time in a folder
+        return _reproduce(out, quick, progress, fresh, barn_dir)
+
+
+def _reproduce(out: Path, quick: bool, progress: bool, fresh: bool, barn_dir):
+    t0 = time.perf_counter()
     settings = {
         "quick": quick,
         "a_star_repeats": 3 if quick else 20,
@@ -292,9 +370,12 @@ def reproduce(
         "settings": settings,
         "versions": versions,
     }
-    text = json.dumps(result, indent=1, default=float)
-    records.write_text(out / "results.json", text)
-    text = report(tables, figs, study, versions, settings)
+    if barn_dir is not None:
+        worlds = barn.TEST_WORLDS[:10] if quick else None
+        result["barn"] = barn_stage(barn_dir, out, progress, fresh, worlds)
+        records.write_text(out / "barn_summary.csv", to_csv(result["barn"]))
+    records.write_text(out / "results.json", records.dumps(result, indent=1))
+    text = report(tables, figs, study, versions, settings, result.get("barn"))
     records.write_text(out / "report.md", text)
     result["files"] = sorted(p.name for p in out.iterdir() if p.name[0] != ".")
     return result

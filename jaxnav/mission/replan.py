@@ -17,7 +17,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from jaxnav.maps.grid import cell_to_world, world_to_cell
 from jaxnav.mission.spec import make_route
+from jaxnav.planning import costmap
 from jaxnav.planning.keynodes import pad_key_nodes
 from jaxnav.planning.route import global_plan
 
@@ -70,16 +72,17 @@ class Replanner:
         age = np.maximum(t - carry.obs_t_on[i], 0.0)
         xy = obs.xy[i] + obs.vel[i] * age[:, None]
         discs = [(*xy[j], float(obs.radius[i, j])) for j in seen]
-        plan = global_plan(
-            self.grids[i], pos, specs.goal[i], self.options[i], discs=discs
-        )
+        grid = self.grids[i]
+        start = _start_cell(grid, pos, discs)
+        plan = global_plan(grid, start, specs.goal[i], self.options[i], discs=discs)
         if plan.plan is None or not plan.plan.success:
             return
         if len(plan.targets) > self.max_key_nodes:
             return
         keys = pad_key_nodes(plan.targets, self.max_key_nodes)
         specs.keys.xy[i], specs.keys.n_valid[i] = keys.xy, keys.n_valid
-        route = make_route(plan.route, self.max_route_points)
+        dense = np.concatenate([pos[None], plan.route])  # from where the robot is
+        route = make_route(dense, self.max_route_points)
         specs.route.xy[i], specs.route.s[i] = route.xy, route.s
         specs.route.n_valid[i] = route.n_valid
         carry.key_idx[i] = 0
@@ -88,3 +91,20 @@ class Replanner:
         carry.best_remaining[i] = np.float32(np.hypot(*legs.T).sum())
         carry.n_replans[i] += 1
         self.events.append((i, int(carry.steps[i]), plan.route))
+
+
+def _start_cell(grid, pos, discs) -> np.ndarray:
+    """[m] where to plan from: the robot's position, or, when its cell's centre is
+    inside a disc or a square (the robot stands beside a disc on a coarse grid), the
+    centre of the neighbouring cell with the most clearance."""
+    cell = world_to_cell(grid, pos)
+    r0, c0 = int(cell[0]), int(cell[1])
+    clear = costmap.clearance_with(grid, discs)
+    if 0 <= r0 < grid.rows and 0 <= c0 < grid.cols and clear[r0, c0] > 0:
+        return pos
+    best, where = -np.inf, pos
+    for r in range(max(r0 - 1, 0), min(r0 + 2, grid.rows)):
+        for c in range(max(c0 - 1, 0), min(c0 + 2, grid.cols)):
+            if clear[r, c] > best:
+                best, where = clear[r, c], cell_to_world(grid, (r, c))
+    return np.asarray(where, dtype=np.float64)

@@ -349,11 +349,13 @@ def scenario_spec(scenario, cfg: MissionConfig):
 def config_for(scenario, base: MissionConfig | None = None) -> MissionConfig:
     """A :class:`MissionConfig` for a scenario: ``base`` (default: the DWA config of
     the scenario's robot preset) with the scenario planner's readings of the DWA,
-    enough obstacle slots and ``max_time / dt`` steps."""
+    enough obstacle slots, and ``max(max_time / dt, base.max_steps)`` steps, so
+    that scenarios of different lengths share one compiled scan (a mission still
+    ends at its own ``max_time``, and the chunked runs stop when it has)."""
     base = base or MissionConfig(dwa=preset(scenario.robot_preset)[2])
     dwa = scenario.planner.dwa_config(base.dwa)
     dwa = replace(dwa, max_obstacles=max(dwa.max_obstacles, len(scenario.obstacles)))
-    steps = int(np.ceil(scenario.max_time / dwa.dt - 1e-9))
+    steps = max(int(np.ceil(scenario.max_time / dwa.dt - 1e-9)), base.max_steps)
     return replace(base, dwa=dwa, max_steps=steps)
 
 

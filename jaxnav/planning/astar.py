@@ -35,6 +35,7 @@ import heapq
 import math
 import time
 import weakref
+from array import array
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -65,6 +66,7 @@ DIRECTIONS: tuple[tuple[int, int], ...] = (
     (0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1),
 )  # fmt: skip
 _N_KEEP = 5  # neighbours kept by direction pruning
+_MAX_EXP = 700.0  # exp() of more overflows a float
 WEIGHT_KINDS = ("none", "constant", "exp", "linear")  # families of HeuristicWeight
 
 
@@ -97,7 +99,7 @@ class HeuristicWeight:
         if self.kind == "constant":
             return float(self.lam)
         if self.kind == "exp":
-            return math.exp(self.lam * k)
+            return math.exp(min(self.lam * k, _MAX_EXP))  # K can reach hundreds
         return 1.0 + self.lam * k
 
 
@@ -289,8 +291,7 @@ def _prepare(grid: GridMap, options: AStarOptions, endpoints, discs=()):
     blocked = costmap.blocked_cells(grid, options.clearance, discs)
     escape = None
     if options.clearance > 0 or len(discs):
-        reach = max(options.clearance, grid.resolution)
-        escape = costmap.escape_cells(grid, blocked, endpoints, reach)
+        escape = costmap.escape_cells(grid, blocked, endpoints, discs)
         if not escape.any():
             escape = None
     cacheable = escape is None and not len(discs)
@@ -310,7 +311,7 @@ def _prepare(grid: GridMap, options: AStarOptions, endpoints, discs=()):
     prepared = (
         moves,
         _move_table(grid.cols),
-        None if cost is None else cost.ravel().tolist(),
+        None if cost is None else array("d", cost.ravel()),  # 8 bytes a cell
     )
     if cacheable:
         per_grid[key] = prepared

@@ -23,10 +23,10 @@ every A* step whose segment comes that close (:func:`disc_step_mask`: a disc,
 unlike a blocked square, can sit between two free centres); the clearance ``d`` of
 the inflation cost is the smaller of the two.
 
-Starts and goals inside the inflated zone (closer than ``clearance`` to a wall, in a
-free cell) are not refused: the free cells within ``2 * clearance`` of them are
-opened at :data:`ESCAPE_COST` times the step length, so the route leaves the zone by
-the shortest way.
+Starts and goals inside the inflated zone (closer than ``clearance`` to a wall or a
+disc, in a free cell) are not refused: the free cells around them out to the nearest
+unblocked cell are opened at :data:`ESCAPE_COST` times the step length, so the route
+leaves the zone by the shortest way (:func:`escape_cells`).
 
 NumPy only (no jax).
 """
@@ -38,6 +38,7 @@ import weakref
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import ndimage
 
 from jaxnav.maps.grid import GridMap, clearance_field
 
@@ -132,26 +133,33 @@ def blocked_cells(grid: GridMap, clearance: float, discs=()) -> np.ndarray:
     return out
 
 
-def escape_cells(grid: GridMap, blocked: np.ndarray, cells, clearance: float):
+def escape_cells(grid: GridMap, blocked: np.ndarray, cells, discs=()) -> np.ndarray:
     """Bool ``[rows, cols]``: for each endpoint ``(row, col)`` of ``cells`` that is
-    blocked in ``blocked`` but free in the map (inside the inflated zone), the free
-    cells within ``2 * clearance`` [m] of it that ``blocked`` blocks."""
+    blocked in ``blocked`` but free in the map (inside the inflated zone), the cells
+    that ``blocked`` blocks within one cell beyond the nearest unblocked cell and
+    whose centre is outside every square and disc, so that a route can leave the
+    zone by the shortest way (and not, say, pass a gap too narrow elsewhere)."""
     out = np.zeros(grid.shape, bool)
-    reach = 2.0 * clearance / grid.resolution + 0.5  # [cells]
+    if blocked.all():
+        return out
+    # [cells] from every cell to the nearest unblocked one
+    to_free = ndimage.distance_transform_edt(blocked)
     rr, cc = np.ogrid[: grid.rows, : grid.cols]
     for r, c in cells:
         r, c = int(r), int(c)
         inside = 0 <= r < grid.rows and 0 <= c < grid.cols
         if inside and blocked[r, c] and not grid.occupied[r, c]:
+            reach = to_free[r, c] + 1.0
             out |= ((rr - r) ** 2 + (cc - c) ** 2 <= reach * reach) & ~grid.occupied
-    return out & blocked
+    return out & blocked & (clearance_with(grid, discs) > 0)
 
 
 def disc_step_mask(grid: GridMap, clearance: float, discs, directions) -> np.ndarray:
     """uint8 ``[rows, cols]``: bit ``k`` set where the step from a cell centre in
     direction ``directions[k]`` (``(d_row, d_col)``) passes closer than
-    ``clearance`` [m] to the edge of a disc ``(x, y, r)`` [m] (exact segment-to-centre
-    distance; only cells near a disc are tested)."""
+    ``clearance`` [m] to the edge of a disc ``(x, y, r)`` [m] and closer than its
+    start is (a step away from a disc, out of its zone, stays; exact
+    segment-to-centre distance; only cells near a disc are tested)."""
     out = np.zeros(grid.shape, np.uint8)
     res, (ox, oy) = grid.resolution, grid.origin
     for x, y, r in discs:
@@ -164,11 +172,13 @@ def disc_step_mask(grid: GridMap, clearance: float, discs, directions) -> np.nda
             continue
         rr, cc = np.mgrid[r0 : r1 + 1, c0 : c1 + 1].astype(float)
         limit = (r + clearance) / res
+        d0 = np.hypot(cc - c, rr - q)  # at the start of each step
         for k, (dr, dc) in enumerate(directions):
             den = dr * dr + dc * dc
             t = np.clip(((c - cc) * dc + (q - rr) * dr) / den, 0.0, 1.0)
             d = np.hypot(cc + t * dc - c, rr + t * dr - q)
-            out[r0 : r1 + 1, c0 : c1 + 1] |= ((d < limit) << k).astype(np.uint8)
+            cut = (d < limit) & (d < d0 - 1e-9)
+            out[r0 : r1 + 1, c0 : c1 + 1] |= (cut << k).astype(np.uint8)
     return out
 
 

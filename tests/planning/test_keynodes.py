@@ -11,8 +11,10 @@ from hypothesis import strategies as st
 
 from jaxnav.maps.grid import make_grid
 from jaxnav.planning import keynodes
+from jaxnav.planning.astar import AStarOptions
+from jaxnav.planning.astar import plan as astar_plan
 from jaxnav.types import KeyNodes
-from tests.helpers import sampled_crossings
+from tests.helpers import point_to_squares, sampled_crossings
 
 
 def _exact_reference_free(occ: np.ndarray, p0, p1) -> bool:
@@ -183,3 +185,45 @@ def test_pad_key_nodes_rejects_too_many_or_none():
         keynodes.pad_key_nodes(np.zeros((3, 2)), 2)
     with pytest.raises(ValueError, match="shape"):
         keynodes.pad_key_nodes(np.zeros((0, 2)), 2)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_segment_clearance_equals_dense_sampling_against_the_squares(seed):
+    rng = np.random.default_rng(seed)
+    occ = rng.random((12, 15)) < 0.2
+    free = np.argwhere(~occ)
+    for _ in range(8):
+        p0, p1 = free[rng.choice(len(free), 2, replace=False)]
+        a, b = p0[::-1] + 0.5, p1[::-1] + 0.5
+        t = np.linspace(0.0, 1.0, 4001)[:, None]
+        brute = point_to_squares(occ, a + t * (b - a)).min()
+        got = keynodes.segment_clearance(occ, tuple(p0), tuple(p1))
+        # sampling finds the minimum to within half a sample step
+        step = np.hypot(*(b - a)) / 4000
+        assert brute - step / 2 - 1e-9 <= got <= brute + 1e-9
+        # and the line of sight with a margin agrees with it
+        for margin in (0.3, 0.6, 1.2):
+            pruned = keynodes.los_prune(occ, [tuple(p0), tuple(p1)], margin)
+            assert len(pruned) == 2  # two vertices: nothing to prune
+        path = keynodes.los_prune(occ, [tuple(p0), tuple(p0), tuple(p1)], 0.3)
+        assert len(path) == 2
+
+
+def test_line_of_sight_with_a_margin_keeps_it_on_every_shortcut():
+    for seed in range(11, 40):  # the first draw with a route
+        occ = np.random.default_rng(seed).random((20, 20)) < 0.12
+        occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = False
+        grid = make_grid(occ)
+        res = astar_plan(grid, (1, 1), (18, 18), AStarOptions(clearance=0.6))
+        if res.success:
+            break
+    assert res.success
+    keys = keynodes.extract_key_nodes(grid, res.cells, margin=0.6)
+    assert len(keys) < len(res.cells)
+    for a, b in zip(keys[:-1], keys[1:], strict=True):
+        idx_a = int(np.flatnonzero((res.cells == a).all(axis=1))[0])
+        idx_b = int(np.flatnonzero((res.cells == b).all(axis=1))[0])
+        if idx_b > idx_a + 1:  # a shortcut keeps the margin (brute force)
+            pa, pb = a[::-1] + 0.5, b[::-1] + 0.5
+            t = np.linspace(0.0, 1.0, 2001)[:, None]
+            assert point_to_squares(occ, pa + t * (pb - pa)).min() >= 0.6 - 1e-3
