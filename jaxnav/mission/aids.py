@@ -121,11 +121,16 @@ def _closest_approach(pos, xy, vel):
     return jnp.sqrt(jnp.sum((d + vel * t[:, None]) ** 2, axis=1)), t
 
 
-def threats(pos, xy, vel, radius, on, need):
+def threats(pos, xy, vel, radius, on, need, horizon=None):
     """bool[n]: seen moving discs that will pass the robot standing at ``pos``
-    closer than their radius plus ``need`` (at any future time)."""
+    closer than their radius plus ``need`` within ``horizon`` seconds (default
+    :data:`FLEE_HORIZON`; ``inf``: ever)."""
+    horizon = FLEE_HORIZON if horizon is None else horizon
     moving = on & (jnp.sum(vel * vel, axis=1) > _STILL * _STILL)
-    d, _ = _closest_approach(pos, xy, vel)
+    d, t = _closest_approach(pos, xy, vel)
+    # within the horizon: the closest approach, or where the disc is by then
+    late = jnp.sqrt(jnp.sum((xy + vel * horizon - pos[None]) ** 2, axis=1))
+    d = jnp.where(t <= horizon, d, late)
     return moving & (d < radius + need)
 
 
@@ -139,7 +144,8 @@ def wait_needed(pos, target, xy, vel, radius, on, need):
     for t in ts:
         p = xy + vel * t
         crosses |= _disc_segment_gap(pos, target, p, radius, moving) < need
-    return jnp.any(moving & crosses) & ~jnp.any(threats(pos, xy, vel, radius, on, need))
+    hit = threats(pos, xy, vel, radius, on, need, jnp.inf)
+    return jnp.any(moving & crosses) & ~jnp.any(hit)
 
 
 def flee_command(state, info, cmap, xy, vel, radius, threat):
