@@ -20,6 +20,15 @@ config do). Axis order: weight settings, then robots.
   maps and weight settings for it.
 * :func:`map_episodes`: a per-episode function (the tuning loss of
   :mod:`jaxnav.tune`, passed in) over a batch of episodes.
+* :func:`local_mesh`: the 1-D :class:`~jax.sharding.Mesh` of this process's devices;
+  :func:`simulate_flat` and :func:`simulate_list` take ``mesh=`` to shard the batch
+  axis of each chunk over it (``shard_map``: every device runs the vmapped missions
+  of its slice, no communication), the batch padded to a multiple of the device
+  count, and to at least two missions per device, with missions that are done from
+  the start and dropped again. A mission's result then depends neither on the
+  device count nor on the chunk size (bit for bit on CPU: the tests compare whole
+  sweep tables on 1 and 4 devices; a batch of one mission per device, which XLA
+  compiles without its batch axis, differed in the last bit of path lengths).
 
 Inputs are stacked on the NumPy side (:func:`jaxnav.mission.spec.stack_pytrees`,
 :func:`jaxnav.maps.clearance.stack_clearance_maps`).
@@ -31,6 +40,8 @@ import functools
 
 import jax
 import numpy as np
+from jax.sharding import Mesh, NamedSharding
+from jax.sharding import PartitionSpec as P
 
 from jaxnav._compat import moved_names
 from jaxnav.control import dwa
@@ -55,12 +66,19 @@ __all__ = [
     "simulate_flat",
     "simulate_list",
     "map_episodes",
+    "BATCH_AXIS",
+    "local_mesh",
+    "padded_size",
 ]
 
 _COMPILER_OPTIONS = dwa.COMPILER_OPTIONS
 
 # in_axes of (states, targets, obstacles, cmap, weights, robot) for the flat batch
 FLAT_AXES = (0, 0, 0, None, 0, None)
+BATCH_AXIS = "batch"  # the mesh axis the batch of missions is sharded over
+# missions per device at least: XLA:CPU compiles a batch of 1 differently (its
+# degenerate axis removed), and its rows differ from larger batches' in the last bit
+_MIN_PER_DEVICE = 2
 
 
 def _one(states, targets, obstacles, cmap, weights, robot, cfg, with_info):
@@ -200,7 +218,14 @@ def _advance_flat(carry, specs, cmap, weights, cfg, n_steps, per_robot_map):
 
 
 def simulate_flat(
-    specs, cmap, weights, cfg, per_robot_map=False, chunk=100, replanner=None
+    specs,
+    cmap,
+    weights,
+    cfg,
+    per_robot_map=False,
+    chunk=100,
+    replanner=None,
+    mesh: Mesh | None = None,
 ):
     """A flat batch of ``B`` missions, stopped early once all are done.
 
@@ -220,6 +245,9 @@ def simulate_flat(
         replanner: ``replanner(carry, specs) -> (carry, specs)`` on writable NumPy
             copies (:class:`jaxnav.mission.replan.Replanner`), or ``None``: missions
             that ask for a new plan go on with the old one.
+        mesh: shard the batch over this 1-D mesh of local devices
+            (:func:`local_mesh`), padding ``B`` to a multiple of its size (at least
+            two missions per device); ``None``: one device, unsharded.
 
     Returns:
         ``(metrics, trajectories, steps_run)``: NumPy
@@ -227,6 +255,10 @@ def simulate_flat(
         f32[B, max_steps + 1, 6] (:data:`~jaxnav.mission.loop.TRAJECTORY_COLUMNS`)
         and the number of scan steps actually executed.
     """
+    if mesh is not None:
+        return _simulate_sharded(
+            specs, cmap, weights, cfg, per_robot_map, chunk, replanner, mesh
+        )
     carry = _init_flat(specs, cmap, per_robot_map)
     first = np.asarray(loop.trajectory_row(carry))[:, None]
 
@@ -236,16 +268,107 @@ def simulate_flat(
     carry, rows, steps_run = run_chunks(
         advance, carry, specs, cfg.max_steps, chunk, replanner
     )
-    rows = [first, *rows]
-    traj = np.concatenate(rows, axis=1)[:, : cfg.max_steps + 1]
+    return _finish(carry, [first, *rows], cfg, steps_run)
+
+
+def _finish(carry, rows, cfg, steps_run, n=None):
+    """``(metrics, trajectories, steps_run)`` of a finished carry and its rows (the
+    first ``n`` missions)."""
+    traj = np.concatenate(rows, axis=1)[:n, : cfg.max_steps + 1]
     if traj.shape[1] < cfg.max_steps + 1:  # stopped early: repeat the final rows
         tail = np.repeat(traj[:, -1:], cfg.max_steps + 1 - traj.shape[1], axis=1)
         traj = np.concatenate([traj, tail], axis=1)
-    met = jax.tree.map(np.asarray, loop.metrics(carry, cfg))
+    met = jax.tree.map(lambda a: np.asarray(a)[:n], loop.metrics(carry, cfg))
     return met, traj, steps_run
 
 
-def simulate_list(specs, cmaps, weights, cfg, chunk=100, shape=None, replanner=None):
+# -------------------------------------------------------------------- sharding
+
+
+def local_mesh(devices=None) -> Mesh:
+    """The 1-D mesh (axis :data:`BATCH_AXIS`) of ``devices`` (default: every device
+    of this process, :func:`jax.local_devices`; with several processes joined by
+    :func:`jax.distributed.initialize`, each shards its own chunks over its own
+    devices)."""
+    devices = jax.local_devices() if devices is None else list(devices)
+    return Mesh(np.array(devices), (BATCH_AXIS,))
+
+
+def padded_size(n: int, n_devices: int) -> int:
+    """The batch a sharded run of ``n`` missions on ``n_devices`` computes: a
+    multiple of ``n_devices``, at least two missions per device."""
+    return max(_MIN_PER_DEVICE, -(-n // n_devices)) * n_devices
+
+
+@functools.lru_cache(maxsize=64)
+def _sharded(mesh: Mesh, cfg, n_steps: int, per_robot_map: bool):
+    """``(init, advance)`` jitted over ``mesh``: each device runs the vmapped
+    missions of its slice of the batch (``shard_map``; no collectives)."""
+    b, rep = P(BATCH_AXIS), P()
+    map_spec = b if per_robot_map else rep
+    map_axis = 0 if per_robot_map else None
+    init = jax.vmap(loop.init_carry, in_axes=(0, map_axis))
+    one = functools.partial(loop.advance, cfg=cfg, n_steps=n_steps)
+    advance = jax.vmap(one, in_axes=(0, 0, map_axis, 0))
+    init = jax.shard_map(init, mesh=mesh, in_specs=(b, map_spec), out_specs=b)
+    advance = jax.shard_map(
+        advance, mesh=mesh, in_specs=(b, b, map_spec, b), out_specs=(b, b)
+    )
+    shard, shared = NamedSharding(mesh, b), NamedSharding(mesh, rep)
+    map_shard = shard if per_robot_map else shared
+    init = jax.jit(
+        init,
+        in_shardings=(shard, map_shard),
+        out_shardings=shard,
+        compiler_options=_COMPILER_OPTIONS,
+    )
+    advance = jax.jit(
+        advance,
+        in_shardings=(shard, shard, map_shard, shard),
+        out_shardings=(shard, shard),
+        compiler_options=_COMPILER_OPTIONS,
+    )
+    return init, advance, shard, map_shard
+
+
+def _pad(tree, n_pad: int):
+    """NumPy leaves with the last batch entry repeated ``n_pad`` times."""
+    if n_pad == 0:
+        return jax.tree.map(np.asarray, tree)
+    return jax.tree.map(
+        lambda a: np.concatenate([a, np.repeat(np.asarray(a)[-1:], n_pad, 0)]), tree
+    )
+
+
+def _simulate_sharded(specs, cmap, weights, cfg, per_robot_map, chunk, replanner,
+                      mesh):  # fmt: skip
+    n = int(np.shape(specs.goal)[0])
+    n_pad = padded_size(n, mesh.size) - n
+    specs, weights = _pad(specs, n_pad), _pad(weights, n_pad)
+    if per_robot_map:
+        cmap = _pad(cmap, n_pad)
+    init, advance_fn, shard, map_shard = _sharded(mesh, cfg, chunk, per_robot_map)
+    # host arrays are placed explicitly (with several processes jit refuses them)
+    cmap = jax.device_put(cmap, map_shard)
+    weights = jax.device_put(weights, shard)
+    carry = init(jax.device_put(specs, shard), cmap)
+    if n_pad:  # the padding missions are done from the start (they never step)
+        carry = jax.tree.map(np.array, carry)
+        carry.done[n:] = True
+    first = np.asarray(loop.trajectory_row(carry))[:, None]
+
+    def advance(c, sp):  # a no-op put for arrays already there
+        return advance_fn(*jax.device_put((c, sp), shard), cmap, weights)
+
+    carry, rows, steps_run = run_chunks(
+        advance, carry, specs, cfg.max_steps, chunk, replanner
+    )
+    return _finish(carry, [first, *rows], cfg, steps_run, n)
+
+
+def simulate_list(
+    specs, cmaps, weights, cfg, chunk=100, shape=None, replanner=None, mesh=None
+):
     """:func:`simulate_flat` of missions given as lists, each with its own map and
     weight setting.
 
@@ -257,7 +380,7 @@ def simulate_list(specs, cmaps, weights, cfg, chunk=100, shape=None, replanner=N
         cfg: static :class:`~jaxnav.mission.spec.MissionConfig`.
         chunk: scan steps per compiled call.
         shape: ``(rows, cols)`` of the stacked fields.
-        replanner: as for :func:`simulate_flat`.
+        replanner, mesh: as for :func:`simulate_flat`.
 
     Returns:
         As :func:`simulate_flat`.
@@ -270,6 +393,7 @@ def simulate_list(specs, cmaps, weights, cfg, chunk=100, shape=None, replanner=N
         per_robot_map=True,
         chunk=chunk,
         replanner=replanner,
+        mesh=mesh,
     )
 
 

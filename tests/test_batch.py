@@ -171,3 +171,25 @@ def test_map_episodes_equals_a_loop_with_shared_or_stacked_maps():
         assert float(shared[k]) == pytest.approx(float(fn(w, episodes[k], cm, 2.0)))
         one = cms._replace(field=cms.field[k])
         assert float(stacked[k]) == pytest.approx(float(fn(w, episodes[k], one, 2.0)))
+
+
+def test_a_sharded_batch_equals_the_unsharded_one_and_padding_changes_no_row():
+    scenarios = [room_scenario([ROOM_POPUP]), room_scenario(y=5.0)]
+    scenarios.append(room_scenario(y=7.0))
+    cfg = MissionConfig(max_steps=100, max_key_nodes=16)
+    specs = [scenario_spec(s, cfg)[0] for s in scenarios]
+    cmaps = [make_clearance_map(s.grid) for s in scenarios]
+    ws = [s.weight_params() for s in scenarios]
+    mesh = batch.local_mesh()  # this process's one CPU device (conftest)
+    plain = batch.simulate_list(specs, cmaps, ws, cfg, chunk=50)
+    sharded = batch.simulate_list(specs, cmaps, ws, cfg, chunk=50, mesh=mesh)
+    # one mission alone is padded to two (a padding mission, done from the start)
+    alone = batch.simulate_list(specs[:1], cmaps[:1], ws[:1], cfg, chunk=50, mesh=mesh)
+    for a, b, c in zip(*(jax.tree.leaves(r[0]) for r in (plain, sharded, alone)),
+                       strict=True):  # fmt: skip
+        np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(a[:1], c)
+    np.testing.assert_array_equal(plain[1], sharded[1])
+    assert alone[1].shape == (1, 101, 6)
+    assert [batch.padded_size(n, d) for n, d in ((1, 1), (3, 1), (5, 4), (9, 4))] == [
+        2, 3, 8, 12]  # fmt: skip
