@@ -338,25 +338,56 @@ def _add_sweep(subparsers) -> None:
         action="store_true",
         help="discard the parts an earlier sweep left in --out and run all again",
     )
+    hosts = p.add_argument_group(
+        "several processes (hosts)",
+        "run the same command once per process, all with the same --out (a shared "
+        "folder); they join through jax.distributed.initialize and share the chunks",
+    )
+    hosts.add_argument("--coordinator", metavar="HOST:PORT",
+                       help="process 0's address (default: $JAX_COORDINATOR_ADDRESS)")
+    hosts.add_argument("--num-processes", type=int, metavar="N",
+                       help="how many processes (default: $JAXNAV_NUM_PROCESSES)")
+    hosts.add_argument("--process-id", type=int, metavar="I",
+                       help="this process's number, 0..N-1 (default: "
+                       "$JAXNAV_PROCESS_ID)")  # fmt: skip
+    hosts.add_argument("--distributed", action="store_true",
+                       help="join even without the three above (JAX detects Slurm, "
+                       "Open MPI and Kubernetes jobs)")  # fmt: skip
 
 
 def _cmd_sweep(args) -> int:
+    from jaxnav.experiments import hosts
     from jaxnav.experiments.study import load_study
+
+    study = load_study(args.study)
+    budget = memory.resolve_budget(args.memory_budget)
+    hosts.join(args.coordinator, args.num_processes, args.process_id,
+               auto=args.distributed)  # fmt: skip
     from jaxnav.experiments.sweep import run_study
 
     res = run_study(
-        load_study(args.study),
+        study,
         args.out,
         progress=not args.no_progress,
-        memory_budget=memory.resolve_budget(args.memory_budget),
+        memory_budget=budget,
         wait=not args.no_wait,
         fresh=args.fresh,
     )
-    best = res.summary.sort_values("success_rate", ascending=False, kind="stable")
+    where = f" on {res.n_devices} devices" if res.n_devices > 1 else ""
+    if res.n_processes > 1:
+        where += f", process {res.process_id} of {res.n_processes}"
+    if res.process_id > 0:
+        print(f"{len(res.table)} missions in {res.n_chunks} chunks{where} "
+              f"({res.n_resumed} resumed); process 0 writes the results")  # fmt: skip
+        return 0
     print(
         f"{len(res.table)} missions in {res.n_chunks} chunks ({res.n_resumed} "
-        f"resumed) -> {os.path.join(args.out, 'results.parquet')}, summary.csv"
+        f"resumed){where} -> {os.path.join(args.out, 'results.parquet')}, summary.csv"
     )
+    if res.chunk < min(study.chunk, len(res.table)):
+        print(f"chunk: {res.chunk} missions (study.chunk = {study.chunk}; fewer to "
+              f"fit the memory budget of {memory.format_size(budget)})")  # fmt: skip
+    best = res.summary.sort_values("success_rate", ascending=False, kind="stable")
     print(best.head(5).to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     return 0
 

@@ -28,9 +28,23 @@ grid read from it) with the resolved study and the versions; it is stored in
 its fingerprint and mission numbers match. Parts without a ``study.json`` are
 refused (``fresh=True`` discards them). One run at a time holds the folder
 (:func:`jaxnav.experiments.records.folder_lock`); a second one waits or, with
-``wait=False``, fails. Before anything is planned the run's peak memory is
-estimated (:func:`memory_needs`, :mod:`jaxnav.memory`) and refused above the
-budget; chunks are ``min(study.chunk, missions)`` missions.
+``wait=False``, fails.
+
+Scale-out, with the same study file and the same rows:
+
+* **Devices.** Each chunk's batch is sharded over every local device
+  (:func:`jaxnav.batch.local_mesh`), padded to a multiple of the device count.
+* **Hosts.** Processes joined by :func:`jaxnav.experiments.hosts.join`
+  (:func:`jax.distributed.initialize`) share the chunks round-robin
+  (:func:`~jaxnav.experiments.hosts.share`), each writing its own parts into the
+  shared folder; after a barrier process 0 merges them into ``results.parquet`` and
+  ``summary.csv``. Process 0 holds the folder's lock and writes ``study.json``;
+  process ``i > 0`` holds ``.jaxnav-<i>.lock``.
+* **Memory.** Before anything is planned the run's peak memory is estimated
+  (:func:`memory_needs`, :mod:`jaxnav.memory`) and the chunk is the largest up to
+  ``study.chunk`` whose estimate fits the budget (:func:`fit_chunk`; on several
+  processes the smallest of theirs); a run in which not even one mission per chunk
+  fits is refused in one line before it starts.
 """
 
 from __future__ import annotations
@@ -44,15 +58,12 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import pyarrow as pa
-import pyarrow.parquet as pq
 from tqdm import tqdm
 
 from jaxnav import memory
 from jaxnav.atomic import atomic_path
-from jaxnav.batch import simulate_list
-from jaxnav.experiments import records
-from jaxnav.experiments.config import ScenarioError
+from jaxnav.batch import local_mesh, padded_size, simulate_list
+from jaxnav.experiments import hosts, parts, records
 from jaxnav.experiments.random_suite import study_scenarios
 from jaxnav.experiments.tables import mean_of, metric_rows, outcome_rates
 from jaxnav.maps import barn
@@ -66,7 +77,9 @@ from jaxnav.types import RobotParams, Weights
 
 __all__ = [
     "RESULT_COLUMNS",
+    "SWEEP_RUNTIME",
     "SweepResult",
+    "fit_chunk",
     "input_digests",
     "memory_needs",
     "missions",
@@ -108,8 +121,13 @@ RESULT_COLUMNS = (
     "score",
 )
 _SCAN_CHUNK = 100  # scan steps per compiled call (replanning between them)
+# held by a sweep beyond memory.RUNTIME: pandas and pyarrow, the compiled batch, the
+# result tables. Peak RSS of `jaxnav sweep` on 1,024 random-suite missions at 600
+# steps (2-core CPU, JAX 0.10.2) was 704 / 781 / 824 / 1,258 MiB at chunks of 16 /
+# 64 / 256 / 1,024 against memory_needs' 655 / 685 / 805 / 1,285 MiB without it:
+# the per-mission slope holds (0.57 measured, 0.63 MiB modelled), the offset not.
+SWEEP_RUNTIME = 128 * memory.MiB
 _BARN_SWITCH = 0.5  # [m] key-node switch radius on BARN's 0.15 m cells
-_PART_KEY = b"jaxnav"  # parquet metadata key of a part's fingerprint
 
 
 @dataclass(frozen=True)
@@ -120,7 +138,11 @@ class SweepResult:
     summary: object  # pandas.DataFrame
     out_dir: Path
     n_chunks: int
-    n_resumed: int  # chunks found on disk and not rerun
+    n_resumed: int  # chunks found on disk and not rerun (by this process)
+    chunk: int = 0  # missions per chunk (study.chunk or fewer, by the budget)
+    n_devices: int = 1  # local devices each chunk was sharded over
+    process_id: int = 0
+    n_processes: int = 1
 
 
 @dataclass(frozen=True, eq=False)
@@ -227,14 +249,13 @@ def missions(study, cases=None):
     cases = _cases(study) if cases is None else cases
     dt = MissionConfig().dwa.dt
     steps = study.max_steps or max(math.ceil(c.max_time / dt - 1e-9) for c in cases)
-    slots = max([MissionConfig().dwa.max_obstacles] + [len(c.obstacles) for c in cases])
+    slots = max([MissionConfig().max_discs] + [len(c.obstacles) for c in cases])
     plans, groups = [], {}
     for ci, case in enumerate(cases):
         for variant in study.planners or [None]:
             planner = case.planner if variant is None else variant.planner
             name = planner.kind if variant is None else variant.name
             dwa = planner.dwa_config(preset(case.preset)[2])
-            dwa = replace(dwa, max_obstacles=slots)
             group = groups.setdefault(dwa, len(groups))
             robot = RobotParams(*map(float, case.robot))
             opts = planner.astar_options(robot)
@@ -243,7 +264,10 @@ def missions(study, cases=None):
     n_keys = max(len(p[4].targets) for p in plans)
     cfgs = [
         MissionConfig(
-            dwa=dwa, max_steps=steps, max_key_nodes=16 * math.ceil(n_keys / 16)
+            dwa=dwa,
+            max_steps=steps,
+            max_key_nodes=16 * math.ceil(n_keys / 16),
+            max_discs=slots,
         )
         for dwa in groups
     ]
@@ -285,11 +309,12 @@ def missions(study, cases=None):
     return rows, specs, cmaps, cfgs, options
 
 
-def run_chunk(rows, specs, cmaps, shape, cfg, chunk: int, cases, options):
+def run_chunk(rows, specs, cmaps, shape, cfg, chunk: int, cases, options, mesh=None):
     """Run one chunk of missions (``rows`` of :func:`missions`, at most ``chunk``,
     all of one group, whose config is ``cfg``; padded to ``chunk`` so every chunk of
-    the group has the same shapes), replanning between scan chunks, and return its
-    result rows (:data:`RESULT_COLUMNS`)."""
+    the group has the same shapes), replanning between scan chunks, sharded over
+    ``mesh`` (:func:`jaxnav.batch.local_mesh`; ``None``: one device), and return
+    its result rows (:data:`RESULT_COLUMNS`)."""
     pad = rows + [rows[-1]] * (chunk - len(rows))  # fixed shape; padding dropped below
     replanner = Replanner.for_batch(
         [cases[r["case_index"]].grid for r in pad],
@@ -304,6 +329,7 @@ def run_chunk(rows, specs, cmaps, shape, cfg, chunk: int, cases, options):
         chunk=_SCAN_CHUNK,
         shape=shape,
         replanner=replanner,
+        mesh=mesh,
     )
     study_columns = [c for c in RESULT_COLUMNS if c in rows[0]]
     out = []
@@ -347,16 +373,6 @@ def _main_failure(failures) -> str:
     return max(sorted(set(failed)), key=failed.count) if failed else ""
 
 
-def _strip_sources(data):
-    """``data`` without its ``source`` keys (file paths: a moved study file or
-    another working directory must still resume)."""
-    if isinstance(data, dict):
-        return {k: _strip_sources(v) for k, v in data.items() if k != "source"}
-    if isinstance(data, list):
-        return [_strip_sources(v) for v in data]
-    return data
-
-
 def input_digests(study) -> dict:
     """SHA-256 of the content of every input of a study: its text, and per
     scenario its file, its map file (a ROS map's image too) and the grid read from
@@ -385,10 +401,10 @@ def _manifest(study, rows, cfg) -> dict:
     inputs = input_digests(study)
     fp, record = records.stamp(
         {
-            "study": _strip_sources(study.to_dict()),
+            "study": parts.strip_sources(study.to_dict()),
             "n_missions": len(rows),
             "max_steps": cfg.max_steps,
-            "inputs": {k: _strip_ref(v) for k, v in inputs.items()},
+            "inputs": {k: parts.strip_ref(v) for k, v in inputs.items()},
         }
     )
     return {
@@ -402,88 +418,18 @@ def _manifest(study, rows, cfg) -> dict:
     }
 
 
-def _strip_ref(v):
-    return {k: x for k, x in v.items() if k != "ref"} if isinstance(v, dict) else v
-
-
-def _changed(old: dict | None, new: dict) -> str:
-    """What differs between a saved manifest and this run's, in words."""
-    saved = (old or {}).get("inputs")
-    if isinstance(saved, dict):
-        for key, digests in new["inputs"].items():
-            was = saved.get(key)
-            if was == digests:
-                continue
-            if not isinstance(digests, dict) or not isinstance(was, dict):
-                return "the study file changed" if key == "study_text" else key
-            what = [k for k in digests if k != "ref" and was.get(k) != digests[k]]
-            return f"{key} = {digests['ref']!r}: its {' and '.join(what)} changed"
-    return "other settings or jaxnav/JAX/NumPy versions"
-
-
-def _claim(out: Path, manifest: dict) -> None:
-    path = out / "study.json"
-    saved = records.read_record(path)
-    if path.is_file() and records.saved_fingerprint(path) != manifest["fingerprint"]:
-        raise ScenarioError(
-            f"{path}: fingerprint = {(saved or {}).get('fingerprint')!r}: the folder "
-            f"holds the results of a different study ({_changed(saved, manifest)}); "
-            f"rerun with --fresh to discard them, or use another --out"
-        )
-    parts = sorted((out / "parts").glob("part-*.parquet"))
-    if not path.is_file() and parts:
-        raise ScenarioError(
-            f"{out / 'parts'}: {len(parts)} saved parts but no study.json to check "
-            f"them against; rerun with --fresh to discard them, or use another --out"
-        )
-    records.claim(path, manifest)
-
-
-def _discard(out: Path) -> None:
-    """Remove what a sweep wrote in ``out`` (for ``fresh``); nothing else."""
-    for p in sorted((out / "parts").glob("part-*.parquet")):
-        p.unlink()
-    for name in ("study.json", "results.parquet", "summary.csv"):
-        (out / name).unlink(missing_ok=True)
-
-
-def _write_parquet(table, path: Path, fingerprint: str | None = None) -> None:
-    """Write ``table`` atomically; a part also stores its study's fingerprint."""
-    arrow = pa.Table.from_pandas(table, preserve_index=False)
-    if fingerprint is not None:
-        note = records.dumps({"fingerprint": fingerprint}).encode("utf-8")
-        arrow = arrow.replace_schema_metadata(
-            {**(arrow.schema.metadata or {}), _PART_KEY: note}
-        )
-    with atomic_path(path) as tmp:
-        pq.write_table(arrow, tmp)
-
-
-def _part_done(path: Path, expected, fingerprint: str) -> bool:
-    """Whether the part at ``path`` holds the missions ``expected`` of the study
-    with this fingerprint (else it is recomputed)."""
-    if not path.is_file():
-        return False
-    try:
-        meta = pq.read_schema(path).metadata or {}
-        saved = json.loads(meta.get(_PART_KEY, b"{}"))
-        if not isinstance(saved, dict) or saved.get("fingerprint") != fingerprint:
-            return False
-        got = pd.read_parquet(path, columns=["mission"])["mission"].tolist()
-    except Exception:  # unreadable part: recompute it
-        return False
-    return got == expected
-
-
-def memory_needs(study, cases=None) -> list[memory.Need]:
+def memory_needs(study, cases=None, chunk=None, n_devices=1) -> list[memory.Need]:
     """The parts of a sweep's peak memory (:mod:`jaxnav.memory`), from its inputs
     alone: each scenario's map and clearance field, the missions' rows, and one
-    chunk of missions with a field copy per mission; each part names its input."""
+    chunk of ``chunk`` missions (default ``min(study.chunk, missions)``), padded for
+    ``n_devices`` (:func:`jaxnav.batch.padded_size`), with a field copy per mission;
+    each part names its input."""
     cases = _cases(study) if cases is None else cases
     dt = MissionConfig().dwa.dt
     n_planners = len(study.planners or [None])
     n_missions = len(cases) * n_planners * len(study.weights)
-    chunk = min(study.chunk, n_missions)
+    chunk = min(study.chunk, n_missions) if chunk is None else chunk
+    batch = padded_size(chunk, n_devices)
     longest = max(cases, key=lambda c: c.max_time)
     steps = study.max_steps or math.ceil(longest.max_time / dt - 1e-9)
     needs, biggest, biggest_cells = [], None, 0
@@ -502,6 +448,9 @@ def memory_needs(study, cases=None) -> list[memory.Need]:
             biggest, biggest_cells = cause, rows * cols
     where = f"{study.source}: "
     needs.append(
+        memory.Need("sweep runtime", SWEEP_RUNTIME, f"{where}the sweep itself")
+    )
+    needs.append(
         memory.Need(
             "mission rows",
             memory.ROW * n_missions,
@@ -515,15 +464,46 @@ def memory_needs(study, cases=None) -> list[memory.Need]:
         else f"{longest.source}: planner.max_time = {longest.max_time}"
     )
     needs += memory.batch_needs(
-        chunk,
+        batch,
         steps,
         biggest_cells,
-        chunk,
+        batch,
         f"{where}study.chunk = {study.chunk} ({chunk} missions per call)",
         steps_cause,
         f"{where}study.chunk = {study.chunk}, one field per mission ({biggest})",
     )
     return needs
+
+
+def fit_chunk(study, cases=None, budget=None, n_devices: int = 1) -> int:
+    """The missions per chunk: the largest up to ``min(study.chunk, missions)`` whose
+    estimated peak (:func:`memory_needs`) fits ``budget`` [bytes] (``None``: no
+    budget).
+
+    Raises:
+        MemoryBudgetError: not even one mission per chunk fits (one line naming
+            the input that needs the most).
+    """
+    cases = _cases(study) if cases is None else cases
+    n_missions = len(cases) * len(study.planners or [None]) * len(study.weights)
+    top = min(study.chunk, n_missions)
+
+    def peak(chunk):
+        return memory.peak_bytes(memory_needs(study, cases, chunk, n_devices))
+
+    if budget is None or peak(top) <= budget:
+        return top
+    try:
+        memory.check(memory_needs(study, cases, 1, n_devices), budget)
+    except memory.MemoryBudgetError as err:
+        raise memory.MemoryBudgetError(
+            f"{err}; not even one mission per chunk fits"
+        ) from None
+    lo, hi = 1, top  # peak(lo) fits, peak(hi) does not
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if peak(mid) <= budget else (lo, mid)
+    return lo
 
 
 def run_study(
@@ -533,8 +513,13 @@ def run_study(
     memory_budget="default",
     wait: bool = True,
     fresh: bool = False,
+    devices=None,
 ) -> SweepResult:
     """Run (or resume) a study; see the module docstring for what is written.
+
+    On several processes (:func:`jaxnav.experiments.hosts.join` first) every process
+    calls this with the same arguments; each runs its share of the chunks and
+    returns the whole table once all are done (process 0 writes it).
 
     Args:
         study: a :class:`~jaxnav.experiments.study.Study`
@@ -543,60 +528,77 @@ def run_study(
         progress: show a tqdm bar over the chunks on stderr.
         memory_budget: [bytes], ``None`` for none, or a ``--memory-budget`` text
             (:func:`jaxnav.memory.resolve_budget`; ``"default"``: 80 % of the
-            machine's memory).
+            machine's memory); sizes the chunk (:func:`fit_chunk`).
         wait: wait for another run holding ``out_dir`` (else fail at once).
         fresh: discard what an earlier sweep left in ``out_dir`` first.
+        devices: the local devices to shard each chunk over (default: all of
+            this process's, :func:`jax.local_devices`).
 
     Raises:
         ScenarioError: ``out_dir`` holds another study's results, or parts without
             a ``study.json``.
-        MemoryBudgetError: the estimate exceeds the budget.
+        MemoryBudgetError: not even one mission per chunk fits the budget.
         FolderBusyError: ``wait=False`` and another run holds ``out_dir``.
     """
     out = Path(out_dir)
     if isinstance(memory_budget, str):
         text = None if memory_budget == "default" else memory_budget
         memory_budget = memory.resolve_budget(text)
+    pid, n_proc = hosts.team()
+    mesh = local_mesh(devices)
     cases = _cases(study)
-    memory.check(memory_needs(study, cases), memory_budget)
+    try:
+        chunk = fit_chunk(study, cases, memory_budget, mesh.size)
+    except memory.MemoryBudgetError:
+        hosts.agree_min(0)  # the others stop too
+        raise
+    chunk = hosts.agree_min(chunk)
+    if chunk == 0:
+        raise memory.MemoryBudgetError(
+            f"{study.source}: another process of this run cannot fit one mission "
+            "per chunk in its memory budget (see its error)"
+        )
     notify = (lambda m: print(m, file=sys.stderr)) if progress else None
-    with records.folder_lock(out, wait=wait, notify=notify):
-        if fresh:
-            _discard(out)
-        return _run(study, out, cases, progress)
+    with parts.process_lock(out, pid, wait, notify):
+        if fresh and pid == 0:
+            parts.discard(out)
+        return _run(study, out, cases, chunk, mesh, pid, n_proc, progress)
 
 
-def _run(study, out: Path, cases, progress: bool) -> SweepResult:
+def _run(study, out: Path, cases, chunk: int, mesh, pid: int, n_proc: int,
+         progress: bool) -> SweepResult:  # fmt: skip
+    """Plan, claim the folder, run this process's chunks, merge."""
     rows, specs, cmaps, cfgs, options = missions(study, cases)
     manifest = _manifest(study, rows, cfgs[0])
-    _claim(out, manifest)
+    parts.claim_team(out, manifest, pid)
     fp = manifest["fingerprint"]
     shape = tuple(max(c.field.shape[i] for c in cmaps) for i in (0, 1))
-    chunk = min(study.chunk, len(rows))
-    # chunks of one group (DWA configuration) each, in the order of their missions
+    # chunks of one group (DWA configuration) each, in the order of their
+    # missions; the same on every process
     chunks = []
     for g in range(len(cfgs)):
         members = [r for r in rows if r["group"] == g]
         chunks += [(g, members[i : i + chunk]) for i in range(0, len(members), chunk)]
+    paths = [parts.part_path(out, c) for c in range(len(chunks))]
+    mine = hosts.share(len(chunks), pid, n_proc)
     resumed = 0
-    parts = []
-    bar = tqdm(chunks, desc="sweep chunks", disable=not progress, file=sys.stderr)
-    for c, (g, chunk_rows) in enumerate(bar):
-        path = out / "parts" / f"part-{c:05d}.parquet"
-        if _part_done(path, [r["mission"] for r in chunk_rows], fp):
+    desc = "sweep chunks" + (f" (process {pid})" if n_proc > 1 else "")
+    bar = tqdm(mine, desc=desc, disable=not progress, file=sys.stderr)
+    for c in bar:
+        g, chunk_rows = chunks[c]
+        if parts.part_done(paths[c], [r["mission"] for r in chunk_rows], fp):
             resumed += 1
-        else:
-            done = run_chunk(
-                chunk_rows, specs, cmaps, shape, cfgs[g], chunk, cases, options
-            )
-            table = pd.DataFrame(done, columns=list(RESULT_COLUMNS))
-            _write_parquet(table, path, fp)
-        parts.append(path)
+            continue
+        done = run_chunk(chunk_rows, specs, cmaps, shape, cfgs[g], chunk,
+                         cases, options, mesh)  # fmt: skip
+        table = pd.DataFrame(done, columns=list(RESULT_COLUMNS))
+        parts.write_parquet(table, paths[c], fp)
     bar.close()
-    table = pd.concat([pd.read_parquet(p) for p in parts], ignore_index=True)
-    table = table.sort_values("mission", kind="stable", ignore_index=True)
-    _write_parquet(table, out / "results.parquet")
+    table = parts.merge(out, paths, "mission")
     summary = summarize(table)
-    with atomic_path(out / "summary.csv") as tmp:
-        summary.to_csv(tmp, index=False)
-    return SweepResult(table, summary, out, len(chunks), resumed)
+    if pid == 0:
+        parts.write_parquet(table, out / "results.parquet")
+        with atomic_path(out / "summary.csv") as tmp:
+            summary.to_csv(tmp, index=False)
+    return SweepResult(table, summary, out, len(chunks), resumed, chunk,
+                       mesh.size, pid, n_proc)  # fmt: skip

@@ -1,0 +1,182 @@
+"""Sweeps that scale out: the same rows on 1 and 4 devices, on 1 and 2 processes,
+after a process is killed and the run resumed, and within a memory budget."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import pandas as pd
+import pytest
+
+from jaxnav import cli, memory
+from jaxnav.experiments import hosts, study, sweep
+from tests.experiments.rooms import toml_room
+
+STUDY = """
+[study]
+chunk = 4
+[suite]
+scenarios = ["room.toml"]
+[[planners]]
+kind = "traditional"
+[[planners]]
+kind = "improved"
+[weights]
+smooth = [0.0, 0.2, 0.4]
+"""
+
+
+def _write_study(folder, chunk=4, smooth=(0.0, 0.2, 0.4)):
+    folder.mkdir(parents=True, exist_ok=True)
+    room = toml_room().replace("max_time = 30.0", "max_time = 5.0")
+    (folder / "room.toml").write_text(room, encoding="utf-8")
+    text = STUDY.replace("chunk = 4", f"chunk = {chunk}")
+    text = text.replace("[0.0, 0.2, 0.4]", "[" + ", ".join(map(str, smooth)) + "]")
+    (folder / "s.toml").write_text(text, encoding="utf-8")
+    return folder / "s.toml"
+
+
+def _env(devices: int, **extra) -> dict:
+    return {
+        **os.environ,
+        "XLA_FLAGS": f"--xla_force_host_platform_device_count={devices}",
+        cli.NO_CACHE_ENV: "1",
+        **extra,
+    }
+
+
+def _sweep(folder, out, devices, *args, env=None):
+    cmd = [sys.executable, "-m", "jaxnav.cli", "sweep", "s.toml", "--out", out,
+           "--no-progress", *args]  # fmt: skip
+    return subprocess.Popen(cmd, cwd=folder, env=env or _env(devices),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)  # fmt: skip
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _team(folder, out, port, devices=2, env_extra=None):
+    """Two processes of one run on 127.0.0.1, ``devices`` CPU devices each."""
+    env = _env(devices, **(env_extra or {}))
+    return [
+        _sweep(folder, out, devices, "--coordinator", f"127.0.0.1:{port}",
+               "--num-processes", "2", "--process-id", str(i), env=env)
+        for i in range(2)
+    ]  # fmt: skip
+
+
+def _finish(runs, timeout=600):
+    outs = [r.communicate(timeout=timeout)[0] for r in runs]
+    assert [r.returncode for r in runs] == [0] * len(runs), outs
+    return outs
+
+
+def _single(folder):
+    """The study's table from this process on one device (paths relative to the
+    study's folder, as in the subprocesses)."""
+    with contextlib.chdir(folder):
+        st = study.load_study("s.toml")
+        return sweep.run_study(st, "one", progress=False).table
+
+
+@pytest.fixture(scope="module")
+def one_device(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("scale")
+    _write_study(folder)
+    return folder, _single(folder)
+
+
+def test_four_devices_give_the_rows_of_one_bit_for_bit(one_device):
+    folder, table = one_device
+    (out,) = _finish([_sweep(folder, "four", 4)])
+    assert "on 4 devices" in out
+    # 6 missions in chunks of 4: the second chunk has 2 (padded for 4 devices)
+    pd.testing.assert_frame_equal(pd.read_parquet(folder / "four/results.parquet"),
+                                  table, check_exact=True)  # fmt: skip
+
+
+def test_two_processes_give_the_table_of_one(one_device):
+    folder, table = one_device
+    outs = _finish(_team(folder, "two", _free_port()))
+    assert "process 0 of 2" in outs[0] and "process 1 of 2" in outs[1]
+    pd.testing.assert_frame_equal(pd.read_parquet(folder / "two/results.parquet"),
+                                  table, check_exact=True)  # fmt: skip
+    names = sorted(p.name for p in (folder / "two/parts").iterdir())
+    assert names == ["part-00000.parquet", "part-00001.parquet"]
+
+
+def test_chunks_are_shared_round_robin():
+    assert hosts.share(7, 0, 3) == [0, 3, 6]
+    assert hosts.share(7, 2, 3) == [2, 5]
+    assert sorted(sum((hosts.share(9, i, 4) for i in range(4)), [])) == list(range(9))
+
+
+@pytest.mark.slow
+def test_a_killed_process_loses_only_its_chunk_and_the_rerun_has_every_row_once(
+    tmp_path,
+):
+    _write_study(tmp_path, chunk=2, smooth=(0.0, 0.1, 0.2, 0.3, 0.4, 0.5))
+    single = _single(tmp_path)
+    parts = tmp_path / "two" / "parts"
+    runs = _team(tmp_path, "two", _free_port(), env_extra={
+        hosts.HEARTBEAT_ENV: "5"})  # fmt: skip
+    deadline = time.monotonic() + 300
+    while not (parts / "part-00001.parquet").is_file():  # process 1's first chunk
+        assert time.monotonic() < deadline and runs[1].poll() is None
+        time.sleep(0.05)
+    runs[1].send_signal(signal.SIGKILL)
+    runs[1].communicate()
+    runs[0].communicate(timeout=300)  # stopped by JAX's coordination service
+    assert runs[0].returncode != 0 and not (tmp_path / "two/results.parquet").exists()
+    done = sorted(p.name for p in parts.glob("part-*.parquet"))
+    assert "part-00001.parquet" in done and len(done) < 6
+    outs = _finish(_team(tmp_path, "two", _free_port()))
+    resumed = sum(int(re.search(r"\((\d+) resumed\)", o).group(1)) for o in outs)
+    assert resumed == len(done)
+    table = pd.read_parquet(tmp_path / "two/results.parquet")
+    assert table["mission"].tolist() == list(range(12))  # every row exactly once
+    pd.testing.assert_frame_equal(table, single, check_exact=True)
+
+
+def test_the_memory_budget_sizes_the_chunk_and_bounds_the_peak(tmp_path):
+    path = _write_study(tmp_path, chunk=64)
+    st = study.load_study(path)
+    per_mission = memory.peak_bytes(sweep.memory_needs(st, chunk=3)) - (
+        memory.peak_bytes(sweep.memory_needs(st, chunk=2))
+    )
+    assert per_mission > 0
+    budget = memory.peak_bytes(sweep.memory_needs(st, chunk=3)) + per_mission // 2
+    assert sweep.fit_chunk(st, budget=budget) == 3  # fewer than the 6 missions
+    run = _sweep(tmp_path, "out", 1, "--memory-budget", str(budget))
+    with run.stdout:
+        out = run.stdout.read()
+    _, status, usage = os.wait4(run.pid, 0)  # this child's own peak RSS
+    run.returncode = os.waitstatus_to_exitcode(status)
+    assert run.returncode == 0, out
+    assert "6 missions in 2 chunks" in out and "chunk: 3 missions" in out
+    assert usage.ru_maxrss * 1024 <= budget  # ru_maxrss: KiB on Linux
+
+
+def test_a_run_that_cannot_fit_one_mission_is_refused_before_it_starts(tmp_path):
+    path = _write_study(tmp_path)
+    st = study.load_study(path)
+    one = memory.peak_bytes(sweep.memory_needs(st, chunk=1))
+    with pytest.raises(memory.MemoryBudgetError) as err:
+        sweep.fit_chunk(st, budget=one - 1)
+    assert "not even one mission per chunk fits" in str(err.value)
+    run = _sweep(tmp_path, "out", 1, "--memory-budget", str(one - 1))
+    out = run.communicate(timeout=300)[0].strip().splitlines()
+    assert run.returncode == 2 and len(out) == 1, out
+    assert out[0].startswith("jaxnav: error: s.toml: ") and "one mission" in out[0]
+    assert not (tmp_path / "out").exists()
