@@ -363,6 +363,16 @@ def _cmd_sweep(args) -> int:
     budget = memory.resolve_budget(args.memory_budget)
     hosts.join(args.coordinator, args.num_processes, args.process_id,
                auto=args.distributed)  # fmt: skip
+    if study.astar is not None:
+        from jaxnav.experiments.astar_sweep import run_astar_study
+
+        res = run_astar_study(study, args.out, progress=not args.no_progress,
+                              wait=not args.no_wait, fresh=args.fresh)  # fmt: skip
+        print(f"{len(res.table)} queries in {res.n_chunks} parts ({res.n_resumed} "
+              f"resumed) -> {os.path.join(args.out, 'results.parquet')}, "
+              "summary.csv")  # fmt: skip
+        print(res.summary.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+        return 0
     from jaxnav.experiments.sweep import run_study
 
     res = run_study(

@@ -46,6 +46,10 @@ as one mission. Every key is optional except ``suite.scenarios`` or ``suite.rand
     clearance = [0.3, 0.5]
     smooth = [0.0, 0.1, 0.2]
 
+A study with an ``[astar]`` table instead crosses map suites (MovingAI ``.scen``
+problems, random maps, BARN) with A* variants and plans queries, not missions
+(:mod:`jaxnav.experiments.astar_study`, :mod:`jaxnav.experiments.astar_sweep`).
+
 Bounds: ``chunk`` <= 2^20 (a sweep runs ``min(chunk, missions)``), ``max_steps`` <=
 10^6, ``suite.random.n`` <= 100,000, ``|lam|`` <= 100, at most 100,000 crossed weight
 settings. Errors are :class:`~jaxnav.experiments.config.ScenarioError` naming the
@@ -62,6 +66,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from jaxnav import presets
+from jaxnav.experiments.astar_study import AStarStudy, parse_astar
 from jaxnav.experiments.config import (
     MAX_RANDOM,
     MAX_STEPS,
@@ -149,6 +154,7 @@ class Study:
     planners: tuple[PlannerVariant, ...] | None  # None: each scenario's own planner
     weights: tuple[tuple[float, float, float, float], ...]  # WEIGHT_FIELDS order
     barn: BarnSuite | None = None
+    astar: AStarStudy | None = None  # an A* variant sweep ([astar]; no missions)
 
     def to_dict(self) -> dict:
         """The resolved study as plain data (recorded with the results)."""
@@ -164,6 +170,7 @@ class Study:
             if self.planners is None
             else [p.to_dict() for p in self.planners],
             "weights": [dict(zip(WEIGHT_FIELDS, w, strict=True)) for w in self.weights],
+            **({} if self.astar is None else {"astar": self.astar.to_dict()}),
         }
 
 
@@ -184,12 +191,14 @@ def parse_study(data: dict, source: str = "<dict>", base_dir=None, text="") -> S
         text: the file's text, kept for the record.
     """
     ctx = Validator(source)
-    ctx.table(data, "", ("study", "suite", "planners", "weights"))
+    ctx.table(data, "", ("study", "suite", "planners", "weights", "astar"))
     study_t = ctx.section(data, "study")
     ctx.table(study_t, "study", ("chunk", "max_steps"))
     chunk = ctx.integer(study_t, "study.chunk", 64, lo=1, hi=MAX_CHUNK)
     max_steps = ctx.integer(study_t, "study.max_steps", None, lo=1, hi=MAX_STEPS)
 
+    if "astar" in data:  # an A* variant sweep (jaxnav.experiments.astar_study)
+        return _astar_study(ctx, data, study_t, source, base_dir, text, chunk)
     suite_t = ctx.section(data, "suite", required=True)
     scenarios, refs, random, barn_suite = parse_suite(ctx, suite_t, "suite", base_dir)
     return Study(
@@ -204,6 +213,16 @@ def parse_study(data: dict, source: str = "<dict>", base_dir=None, text="") -> S
         planners=_planners(ctx, data.get("planners")),
         weights=_weights(ctx, ctx.section(data, "weights")),
     )
+
+
+def _astar_study(ctx, data, study_t, source, base_dir, text, chunk) -> Study:
+    for key in ("suite", "planners", "weights"):
+        if key in data:
+            ctx.fail(key, data[key], "an [astar] study plans queries: no missions")
+    if "max_steps" in study_t:
+        ctx.fail("study.max_steps", study_t["max_steps"], "not used by [astar]")
+    astar = parse_astar(ctx, data["astar"], base_dir)
+    return Study(source, text, chunk, None, (), (), None, None, (), astar=astar)
 
 
 def parse_suite(ctx: Validator, t: dict, where: str, base_dir=None):
