@@ -402,6 +402,28 @@ def _cmd_sweep(args) -> int:
     return 0
 
 
+# ----------------------------------------------------------------------- report
+
+
+def _add_report(subparsers) -> None:
+    p = subparsers.add_parser(
+        "report", help="figures and a Markdown summary of a sweep's results.parquet"
+    )
+    p.add_argument("dir", help="a sweep's --out folder (or its results.parquet)")
+    p.add_argument("--out", metavar="DIR2",
+                   help="where to write (default: DIR/report)")  # fmt: skip
+
+
+def _cmd_report(args) -> int:
+    from jaxnav.experiments.report import write_report
+
+    res = write_report(args.dir, args.out)
+    figures = [f for f in res.files if f.suffix == ".png"]
+    print(f"{res.kind} sweep: {len(figures)} figures and "
+          f"{res.files[-1]} in {res.out_dir}/")  # fmt: skip
+    return 0
+
+
 # ---------------------------------------------------------------------- driver
 
 COMMANDS: list[tuple[str, Callable, Callable]] = [
@@ -410,6 +432,7 @@ COMMANDS: list[tuple[str, Callable, Callable]] = [
     ("simulate", _add_simulate, _cmd_simulate),
     ("reproduce", _add_reproduce, _cmd_reproduce),
     ("sweep", _add_sweep, _cmd_sweep),
+    ("report", _add_report, _cmd_report),
 ]
 _USES_JAX = {"simulate", "reproduce", "sweep"}  # enable_compile_cache() first
 # what the command line reports as bad input (one line, status 2), not as a bug
