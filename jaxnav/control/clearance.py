@@ -68,7 +68,7 @@ def bilinear(cmap: ClearanceMap, x, y, uv=None):
         [field[:-1, :-1], field[:-1, 1:], field[1:, :-1], field[1:, 1:]], axis=-1
     ).reshape(-1, 4)
     flat = r0 * (cols - 1) + c0  # exact integer in float32
-    if corners.shape[0] < _MAGIC_LIMIT:
+    if corners.shape[0] < _MAGIC_LIMIT and flat.dtype == jnp.float32:
         idx = lax.bitcast_convert_type(flat + _MAGIC, jnp.uint32) - _MAGIC_BITS
     else:
         idx = flat.astype(jnp.int32)
@@ -85,7 +85,7 @@ def materialize(a):
     float32 ``a`` (finite, as the DWA kernels are compiled assuming no infinities)."""
     return lax.reduce(
         jnp.stack([a, jnp.full_like(a, _LOWEST)]),
-        jnp.float32(_LOWEST),
+        jnp.asarray(_LOWEST, a.dtype),
         lax.max,
         (0,),
     )

@@ -149,7 +149,7 @@ def _row_minima(parts, axes):
     that attain it (as for ``jnp.min``)."""
     return lax.reduce(
         parts,
-        tuple(jnp.float32(_FAR * _FAR) for _ in parts),
+        tuple(jnp.asarray(_FAR * _FAR, p.dtype) for p in parts),
         lambda a, b: tuple(jnp.minimum(p, q) for p, q in zip(a, b, strict=True)),
         axes,
     )
@@ -189,7 +189,8 @@ def _arc_minima(state, vels, off, target, cmap, obstacles: Obstacles, robot, cfg
     v = vels[:, 0]
     moving = v > V_STILL
     n_q, n_r = off.shape[2], off.shape[3]
-    k = (1.0 + jnp.arange(n_q * n_r, dtype=jnp.float32).reshape(n_q, n_r))[None]
+    f = jnp.result_type(state.pose)  # f32 (f64 under x64)
+    k = (1.0 + jnp.arange(n_q * n_r, dtype=f).reshape(n_q, n_r))[None]
     tau = jnp.where(moving, ds / jnp.where(moving, v, 1.0), 2.0 * t_end)  # [s / pt]
     t = jnp.minimum(k * tau[:, None, None], t_end)  # [N, n_q, 8]
     k_max = n_points * v / robot.v_max + _H_TOL  # last horizon point, in units of ds

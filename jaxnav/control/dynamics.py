@@ -73,7 +73,7 @@ def step(state: State, vel, dt) -> State:
         The new state: pose after the arc (theta wrapped to ``[-pi, pi)``) and
         ``vel`` equal to the command.
     """
-    vel = jnp.asarray(vel, dtype=jnp.float32)
+    vel = jnp.asarray(vel, dtype=jnp.result_type(state.pose))  # f32 (f64 under x64)
     x, y, theta = state.pose[0], state.pose[1], state.pose[2]
     v, w = vel[0], vel[1]
     dtheta = w * dt
@@ -82,7 +82,7 @@ def step(state: State, vel, dt) -> State:
     pose = jnp.stack(
         [x + chord * jnp.cos(mid), y + chord * jnp.sin(mid), wrap_angle(theta + dtheta)]
     )
-    return State(pose=pose.astype(jnp.float32), vel=vel)
+    return State(pose=pose.astype(vel.dtype), vel=vel)
 
 
 def dynamic_window(state: State, robot: RobotParams, cfg: DWAConfig):
@@ -108,7 +108,8 @@ def dynamic_window(state: State, robot: RobotParams, cfg: DWAConfig):
         [jnp.maximum(robot.v_min, v - dv), jnp.maximum(-robot.w_max, w - dw)]
     )
     hi = jnp.stack([jnp.minimum(robot.v_max, v + dv), jnp.minimum(robot.w_max, w + dw)])
-    return lo.astype(jnp.float32), hi.astype(jnp.float32)
+    f = jnp.result_type(state.vel)
+    return lo.astype(f), hi.astype(f)
 
 
 def _toward(x, target, max_step):
@@ -139,4 +140,4 @@ def braking_command(state: State, robot: RobotParams, cfg: DWAConfig):
     w_new = _toward(w, 0.0, robot.brake_w * cfg.dt)
     v_new = jnp.clip(v_new, robot.v_min, robot.v_max)
     w_new = jnp.clip(w_new, -robot.w_max, robot.w_max)
-    return jnp.stack([v_new, w_new]).astype(jnp.float32)
+    return jnp.stack([v_new, w_new]).astype(jnp.result_type(state.vel))

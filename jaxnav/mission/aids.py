@@ -109,7 +109,7 @@ def route_target(pos, idx, route: Route, cmap, need, xy, radius, on, lookahead):
     k = jnp.where(ok, jnp.arange(N_AHEAD), -1).max()  # the farthest ok point
     blind = jnp.where(within, jnp.arange(N_AHEAD), 0).max()  # lookahead ahead
     target = pts[jnp.where(k >= 0, k, blind)]
-    return idx, target, k >= 0
+    return idx.astype(jnp.int32), target, k >= 0  # int32 also under x64
 
 
 def _closest_approach(pos, xy, vel):
