@@ -1,0 +1,128 @@
+"""The closed-loop loss: its gradient against central finite differences in
+float64, finite gradients without admissible samples and at the temperature
+limits, jit against eager, and the budget count."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import jax
+import numpy as np
+import pytest
+
+from jaxnav.tune import closed_loop
+from jaxnav.tune.closed_loop import LossWeights, loop_loss
+from tests.tune.cases import LOOP_CFG, PAPER_W, as_dtype, room_group, weights_rows
+
+
+def _lw(dtype):
+    return LossWeights(*(np.asarray(v, dtype) for v in LossWeights.every_term()))
+
+
+@pytest.fixture(scope="module")
+def group64():
+    with jax.enable_x64(True):
+        yield room_group(dtype=np.float64)
+
+
+@pytest.mark.slow  # two float64 compiles of the soft loop and its gradient
+def test_gradient_matches_central_finite_differences_in_float64(group64):
+    g = group64
+    lw = _lw(np.float64)
+    with jax.enable_x64(True):
+        w = weights_rows(PAPER_W, g.n, np.float64)
+        res = loop_loss(g, w, lw, 0.5)
+        # the missions switch key node and meet a pop-up disc
+        assert np.any(res.key_idx >= 1) and np.any(res.discs_on >= 1)
+        grad = np.stack([np.asarray(x) for x in res.grad], -1)  # [B, 4]
+        base = np.stack([np.asarray(x) for x in w], -1)
+        rng = np.random.default_rng(0)
+        h = 1e-7
+        for d in rng.normal(size=(3, 4)):
+            d /= np.linalg.norm(d)
+            plus = loop_loss(
+                g, weights_rows(base + h * d, g.n, np.float64), lw, 0.5, grad=False
+            ).loss
+            minus = loop_loss(
+                g, weights_rows(base - h * d, g.n, np.float64), lw, 0.5, grad=False
+            ).loss
+            fd = (plus - minus) / (2 * h)
+            np.testing.assert_allclose(grad @ d, fd, rtol=1e-3, atol=1e-6)
+
+
+def test_gradient_is_finite_when_no_sample_is_admissible():
+    # 0.35 m from the wall (inside radius + safety) at the DWA's horizon reading
+    # and without the escape buffer: no sample is admissible, the DWA brakes
+    cfg = replace(
+        LOOP_CFG,
+        dwa=replace(LOOP_CFG.dwa, admissibility="horizon", escape_buffer=False),
+        max_steps=20,
+    )
+    g = room_group(starts=((1.35, 6.0, np.pi),), obstacles=(), cfg=cfg)
+    res = loop_loss(g, weights_rows(PAPER_W, 1), LossWeights.every_term(), 0.3)
+    assert res.n_braking[0] > 0
+    assert all(np.all(np.isfinite(x)) for x in res.grad)
+    assert np.all(np.isfinite(res.loss))
+
+
+@pytest.mark.parametrize("temperature", [1e-6, 1e6])
+def test_gradient_is_finite_at_the_temperature_limits(temperature):
+    g = room_group()
+    res = loop_loss(
+        g, weights_rows(PAPER_W, g.n), LossWeights.every_term(), temperature
+    )
+    assert all(np.all(np.isfinite(x)) for x in res.grad)
+    assert np.all(np.isfinite(res.terms))
+
+
+def test_scale_of_the_weights_does_not_change_the_loss():
+    # the softmax temperature is in units of the scores' spread: only ratios count
+    g = room_group()
+    lw = LossWeights.every_term()
+    a = loop_loss(g, weights_rows(PAPER_W, g.n), lw, 0.3)
+    b = loop_loss(g, weights_rows(3.0 * PAPER_W, g.n), lw, 0.3, grad=False)
+    np.testing.assert_allclose(a.loss, b.loss, rtol=1e-5)
+    grad = np.stack([np.asarray(x) for x in a.grad], -1)
+    assert np.all(np.abs(grad @ PAPER_W) <= 1e-3 * np.abs(grad).sum(axis=1) + 1e-6)
+
+
+def _jit_and_eager(grad: bool):
+    cfg = replace(LOOP_CFG, max_steps=2)
+    g = room_group(starts=((6.5, 9.0, 0.2),), cfg=cfg)
+    lw = LossWeights.every_term()
+    w = weights_rows(PAPER_W, 1)
+    jitted = loop_loss(g, w, lw, 0.3, chunk=1, grad=grad)
+    with jax.disable_jit():
+        eager = loop_loss(g, w, lw, 0.3, chunk=1, grad=grad)
+    np.testing.assert_allclose(jitted.loss, eager.loss, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(jitted.terms, eager.terms, rtol=1e-5, atol=1e-6)
+    return jitted, eager
+
+
+def test_jit_gives_the_same_loss_as_eager():
+    _jit_and_eager(grad=False)
+
+
+@pytest.mark.slow  # the eager backward pass takes minutes
+def test_jit_gives_the_same_gradient_as_eager():
+    jitted, eager = _jit_and_eager(grad=True)
+    for a, b in zip(jitted.grad, eager.grad, strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-6)
+
+
+def test_a_mission_loss_does_not_depend_on_its_batch():
+    g = room_group()
+    lw = LossWeights.every_term()
+    full = loop_loss(g, weights_rows(PAPER_W, g.n), lw, 0.3, grad=False)
+    one = loop_loss(g.take([1]), weights_rows(PAPER_W, 1), lw, 0.3, grad=False)
+    np.testing.assert_allclose(one.loss, full.loss[1:2], rtol=1e-5)
+
+
+def test_robot_steps_count_the_missions_steps_and_the_gradient_three_times():
+    assert closed_loop.robot_steps(np.array([10, 5]), grad=False) == 15
+    assert closed_loop.robot_steps(np.array([10, 5]), grad=True) == 45
+    g = as_dtype(room_group(), np.float32)
+    res = loop_loss(
+        g, weights_rows(PAPER_W, g.n), LossWeights.every_term(), 0.3, grad=False
+    )
+    assert np.all(res.steps <= LOOP_CFG.max_steps) and np.all(res.steps > 0)
