@@ -1,0 +1,107 @@
+"""The gradient search: optimisers by name, the temperature schedule, positive
+weights, fixed minibatches, the same tuned weights for the same seed, and a
+resumed run that ends where an uninterrupted one does."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from jaxnav.tune import search
+from jaxnav.tune.search import TuneSettings
+from tests.tune.cases import PAPER_W, room_group
+
+
+def _quadratic(target):
+    """A fake objective: squared distance of the normalised weights to ``target``."""
+
+    def objective(w, temperature, step):
+        d = search.normalized(w) - target
+        return (d**2).sum(1), 2 * d / w[:, :3].sum(1, keepdims=True), 10, {}
+
+    return objective
+
+
+@pytest.mark.parametrize("name", ["adam", "sgd", "adamw", "lion", "rmsprop"])
+def test_any_optax_optimiser_by_name(name):
+    assert search.make_optimizer(name, 0.1) is not None
+
+
+@pytest.mark.parametrize("name", ["no_such", "chain", "__import__", "adam w"])
+def test_unknown_optimiser_names_are_refused(name):
+    with pytest.raises(ValueError, match="optax optimiser"):
+        search.make_optimizer(name, 0.1)
+
+
+def test_temperature_schedules_run_from_the_first_value_to_the_last():
+    for schedule in ("linear", "geometric"):
+        s = TuneSettings(steps=5, temperature=(1.0, 0.1), schedule=schedule)
+        temps = [search.temperature_at(s, k) for k in range(5)]
+        assert temps[0] == pytest.approx(1.0) and temps[-1] == pytest.approx(0.1)
+        assert all(a > b for a, b in zip(temps, temps[1:], strict=False))
+    s = TuneSettings(temperature=(0.3, 0.1), schedule="constant")
+    assert search.temperature_at(s, 7) == 0.3
+
+
+@pytest.mark.parametrize("param", search.PARAMS)
+def test_weights_stay_positive_and_round_trip(param):
+    w = np.array([[0.4, 0.1, 0.5, 0.2], [1e-3, 2.0, 0.3, 1e-4]])
+    back, _ = search.from_raw(search.to_raw(w, param), param)
+    np.testing.assert_allclose(back, w, rtol=1e-9)
+    huge = search.from_raw(np.array([-50.0, 50.0, 0.0, -1e3]), param)[0]
+    assert np.all(huge >= 0) and huge[1] > 0
+    assert np.all(search.from_raw(np.array([-20.0, 0, 0, 0]), param)[0] > 0)
+
+
+def test_minibatches_are_fixed_by_seed_and_step_with_fixed_counts():
+    s = TuneSettings(batch_size=8, seed=3)
+    a = search.minibatch(s, 4, [25, 24])
+    assert np.array_equal(a, search.minibatch(s, 4, [25, 24]))
+    assert not np.array_equal(a, search.minibatch(s, 5, [25, 24]))
+    for step in range(5):
+        idx = search.minibatch(s, step, [25, 24])
+        assert (idx < 25).sum() == 4 and (idx >= 25).sum() == 4
+        assert len(set(idx.tolist())) == 8
+
+
+def test_multistart_descends_a_quadratic_from_every_start():
+    target = np.array([0.5, 0.2, 0.3, 0.4])
+    s = TuneSettings(steps=60, starts=4, learning_rate=0.1, clip=0.0)
+    state = search.tune(s, _quadratic(target), PAPER_W)
+    first = np.array(state.history[0]["loss"])
+    last = np.array(state.history[-1]["loss"])
+    assert np.all(last < 0.1 * first)
+    assert len(state.path) == 60 and np.array(state.path[0]).shape == (4, 4)
+
+
+def test_resumed_run_ends_where_an_uninterrupted_one_does(tmp_path):
+    target = np.array([0.5, 0.2, 0.3, 0.4])
+    s = TuneSettings(steps=8, starts=2, seed=5)
+    whole = search.tune(s, _quadratic(target), PAPER_W)
+    stopped = []
+
+    def stop_at_3(state):
+        search.save_state(state, tmp_path / "ck.npz")
+        if state.step == 3:
+            stopped.append(state.step)
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        search.tune(s, _quadratic(target), PAPER_W, on_step=stop_at_3)
+    state = search.load_state(tmp_path / "ck.npz", s, PAPER_W)
+    assert state.step == 3
+    resumed = search.tune(s, _quadratic(target), PAPER_W, state=state)
+    np.testing.assert_array_equal(resumed.raw, whole.raw)
+    assert resumed.history == whole.history
+    assert search.load_state(tmp_path / "none.npz", s, PAPER_W) is None
+
+
+def test_the_same_seed_gives_the_same_tuned_weights_on_the_closed_loop():
+    g = room_group()
+    s = TuneSettings(steps=2, starts=1, batch_size=3, seed=1, learning_rate=0.2)
+    objective = search.training_objective([g], s)
+    a = search.tune(s, objective, PAPER_W)
+    b = search.tune(s, objective, PAPER_W)
+    np.testing.assert_array_equal(a.raw, b.raw)
+    assert not np.allclose(a.raw, search.to_raw(PAPER_W[None]))  # it moved
+    assert a.robot_steps > 0
