@@ -402,6 +402,56 @@ def _cmd_sweep(args) -> int:
     return 0
 
 
+# ------------------------------------------------------------------------- tune
+
+
+def _add_tune(subparsers) -> None:
+    p = subparsers.add_parser(
+        "tune", help="tune the weights by gradient through the closed loop"
+    )
+    p.add_argument("study", help="a tuning study .toml (jaxnav/experiments/tuning.py)")
+    p.add_argument(
+        "--out",
+        default="tune_out",
+        metavar="DIR",
+        help="output folder, reused to resume (default: tune_out)",
+    )
+    p.add_argument(
+        "--baselines",
+        action="store_true",
+        help="also run the grid, random search, CMA-ES and Optuna at the same budget",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--fresh",
+        action="store_true",
+        help="discard a checkpoint and evaluations left in --out",
+    )
+
+
+def _cmd_tune(args) -> int:
+    from jaxnav.experiments.tuning import REPORT_KEYS, load_tune_study, run_tune
+
+    report = run_tune(
+        load_tune_study(args.study),
+        args.out,
+        baselines=args.baselines,
+        progress=not args.no_progress,
+        fresh=args.fresh,
+    )
+    print(f"budget {report['budget_robot_steps']:,} robot-steps; hold-out "
+          f"({report['holdout_missions']} missions, hard DWA):")  # fmt: skip
+    for key in REPORT_KEYS:
+        r = report[key]
+        if r and "success" in r:
+            t = r["time_to_goal"]
+            print(f"  {key:12} success {r['success']:.3f}  collision "
+                  f"{r['collision']:.3f}  time "
+                  + (f"{t:.1f} s" if t is not None else "-"))  # fmt: skip
+    print(f"wrote {os.path.join(args.out, 'report.json')}, tuned.toml, loss.csv")
+    return 0
+
+
 # ----------------------------------------------------------------------- report
 
 
@@ -432,9 +482,10 @@ COMMANDS: list[tuple[str, Callable, Callable]] = [
     ("simulate", _add_simulate, _cmd_simulate),
     ("reproduce", _add_reproduce, _cmd_reproduce),
     ("sweep", _add_sweep, _cmd_sweep),
+    ("tune", _add_tune, _cmd_tune),
     ("report", _add_report, _cmd_report),
 ]
-_USES_JAX = {"simulate", "reproduce", "sweep"}  # enable_compile_cache() first
+_USES_JAX = {"simulate", "reproduce", "sweep", "tune"}  # enable_compile_cache() first
 # what the command line reports as bad input (one line, status 2), not as a bug
 _BAD_INPUT = (ValueError, OSError, ArithmeticError, MemoryError, Warning)
 

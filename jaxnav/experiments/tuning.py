@@ -1,0 +1,705 @@
+"""``jaxnav tune STUDY.toml --out DIR``: gradient tuning of the weights on a training
+suite, black-box baselines at the same budget, and a judgement of all of them with
+the hard DWA on a hold-out suite.
+
+A tuning study is a study file (:mod:`jaxnav.experiments.study`) whose ``[suite]``
+is the training suite, plus::
+
+    [suite.barn]          # BARN worlds (jaxnav.maps.barn; jackal robot), also in
+    path = "../../shared/data/barn"   # [holdout]; relative to the study file
+    worlds = [1, 13, 25]  # or range = [start, stop, step]
+
+    [holdout]             # the same keys as [suite]: scenarios never trained on
+    scenarios = []
+    [holdout.random]
+    n = 100
+    seed = 5000
+    [holdout.barn]
+    range = [0, 300, 3]
+
+    [tune]
+    planner = "aids"      # the random and BARN missions' planner: "aids"
+                          #   (Planner defaults) or "paper" (every aid off)
+    optimizer = "adam"    # any optax optimiser taking a learning rate
+    learning_rate = 0.1
+    steps = 20
+    batch_size = 8        # training missions per start and step
+    starts = 3            # start 0: the paper's weights
+    seed = 0
+    temperature = [1.0, 0.2]   # first and last step
+    schedule = "geometric"     # constant | linear | geometric
+    param = "log"         # log | softplus
+    clip = 1.0            # per-start gradient norm bound (0: none)
+    checkpoint_every = 5  # steps
+    select_every = 6      # also judge each start's weights every 6 steps (0: only
+                          #   the final ones); the best on the training suite wins
+    [tune.loss]           # jaxnav.tune.closed_loop.LossWeights (these defaults)
+    arrival = 1.0
+    time = 0.0
+    final = 1.0
+    collision = 1.0
+    jerk = 0.0
+    margin = 0.1          # [m]
+    softness = 0.05       # [m]
+    [tune.baselines]
+    low = 0.01            # the black-box search box of every weight (log-uniform)
+    high = 1.0
+    batch = 8             # candidates per batched call (CMA-ES population)
+    full_grid = 5         # values per weight of the full grid the budget is compared
+                          #   with (5^4 = 625 settings)
+
+Output folder: ``study.json`` (the study and its fingerprint; a different study in
+the same folder is refused), ``checkpoint.npz`` (every ``checkpoint_every`` steps;
+a rerun resumes from it), ``loss.csv`` / ``loss.png`` (the loss curve),
+``path.csv`` (every start's weights per step), ``tuned.toml`` (a ``[weights]`` table
+for scenario and study files), ``evals.jsonl`` (every hard evaluation, reused on a
+rerun) and ``report.json``: per method (``tuned``, ``paper``, ``grid_best``,
+``random_best``, ``cmaes_best``, ``optuna_best``) the weights and, on the hold-out
+suite with the hard DWA, success, collision, mean time to goal and smoothness (means
+over the successes), and ``budget_robot_steps``.
+
+Budget: robot-steps (:mod:`jaxnav.tune.closed_loop`): every simulated mission step
+until the mission ended counts once, a gradient evaluation's steps count
+:data:`~jaxnav.tune.closed_loop.GRAD_COST` times; the tuner's budget includes the
+hard evaluations of its final starts on the training suite that pick the tuned
+weights. Each baseline then gets the tuner's budget.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from jaxnav import presets
+from jaxnav.experiments import records
+from jaxnav.experiments.config import ScenarioError, Validator, read_toml
+from jaxnav.experiments.study import parse_study
+
+__all__ = [
+    "BarnSuite",
+    "Suite",
+    "TuneStudy",
+    "REPORT_KEYS",
+    "load_tune_study",
+    "parse_tune_study",
+    "suite_groups",
+    "run_tune",
+]
+
+REPORT_KEYS = (
+    "tuned",
+    "paper",
+    "grid_best",
+    "random_best",
+    "cmaes_best",
+    "optuna_best",
+)
+_TUNE_KEYS = (
+    "planner",
+    "optimizer",
+    "learning_rate",
+    "steps",
+    "batch_size",
+    "starts",
+    "seed",
+    "temperature",
+    "schedule",
+    "param",
+    "clip",
+    "checkpoint_every",
+    "select_every",
+    "loss",
+    "baselines",
+)
+_LOSS_KEYS = ("arrival", "time", "final", "collision", "jerk", "margin", "softness")
+_BASE_KEYS = ("low", "high", "batch", "full_grid")
+
+
+@dataclass(frozen=True)
+class BarnSuite:
+    path: str
+    worlds: tuple[int, ...]
+
+
+@dataclass(frozen=True, eq=False)
+class Suite:
+    """A suite of missions: scenario files, seeded random scenarios, BARN worlds."""
+
+    scenarios: tuple  # Scenario
+    scenario_refs: tuple
+    random: object  # RandomSuite | None
+    barn: BarnSuite | None
+
+    def to_dict(self) -> dict:
+        return {
+            "scenarios": list(self.scenario_refs),
+            "random": None if self.random is None else self.random.__dict__.copy(),
+            "barn": None
+            if self.barn is None
+            else {"path": self.barn.path, "worlds": list(self.barn.worlds)},
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class TuneStudy:
+    source: str
+    text: str
+    train: Suite
+    holdout: Suite
+    planner: str
+    settings: object  # jaxnav.tune.search.TuneSettings
+    baselines: dict
+
+    def to_dict(self) -> dict:
+        return {
+            "train": self.train.to_dict(),
+            "holdout": self.holdout.to_dict(),
+            "planner": self.planner,
+            "tune": self.settings.to_dict(),
+            "baselines": dict(self.baselines),
+        }
+
+
+def load_tune_study(path) -> TuneStudy:
+    """Read and validate a tuning study (module docstring)."""
+    path = Path(path)
+    text, data = read_toml(path, "study")
+    return parse_tune_study(data, str(path), path.parent, text)
+
+
+def _barn(ctx: Validator, t, where: str, base: Path) -> BarnSuite | None:
+    if t is None:
+        return None
+    ctx.table(t, where, ("path", "worlds", "range"))
+    raw = t.get("path")
+    if not isinstance(raw, str) or not raw:
+        ctx.fail(f"{where}.path", raw, "must be the BARN folder (a path)")
+    folder = base / raw
+    if ("worlds" in t) == ("range" in t):
+        ctx.fail(where, sorted(t), "give exactly one of 'worlds' or 'range'")
+    if "worlds" in t:
+        worlds = t["worlds"]
+        ok = isinstance(worlds, list) and worlds
+        if not ok or not all(
+            isinstance(w, int) and not isinstance(w, bool) for w in worlds
+        ):
+            ctx.fail(f"{where}.worlds", worlds, "must be a list of world numbers")
+    else:
+        r = t["range"]
+        if not (
+            isinstance(r, list)
+            and len(r) == 3
+            and all(isinstance(x, int) and not isinstance(x, bool) for x in r)
+            and r[2] > 0
+        ):
+            ctx.fail(f"{where}.range", r, "must be [start, stop, step], step > 0")
+        worlds = list(range(*r))
+    if any(not 0 <= w < 300 for w in worlds) or len(set(worlds)) != len(worlds):
+        ctx.fail(f"{where}.worlds", worlds, "must be distinct worlds in [0, 300)")
+    return BarnSuite(str(folder), tuple(worlds))
+
+
+def _suite(ctx, table, where, source, base, text) -> Suite:
+    table = dict(table)
+    barn = _barn(ctx, table.pop("barn", None), f"{where}.barn", base)
+    if table:
+        st = parse_study({"suite": table}, source, base, text)
+        scen, refs, rnd = st.scenarios, st.scenario_refs, st.random
+    elif barn is None:
+        raise ScenarioError(f"{source}: [{where}] needs scenarios, random or barn")
+    else:
+        scen, refs, rnd = (), (), None
+    return Suite(scen, refs, rnd, barn)
+
+
+def parse_tune_study(data: dict, source="<dict>", base_dir=None, text="") -> TuneStudy:
+    """Validate a tuning study given as a dict (the parsed TOML)."""
+    from jaxnav.tune.closed_loop import LossWeights
+    from jaxnav.tune.search import PARAMS, SCHEDULES, TuneSettings, make_optimizer
+
+    ctx = Validator(source)
+    ctx.table(data, "", ("suite", "holdout", "tune"))
+    base = Path(base_dir) if base_dir is not None else Path(".")
+    train = _suite(ctx, ctx.section(data, "suite", True), "suite", source, base, text)
+    hold = _suite(
+        ctx, ctx.section(data, "holdout", True), "holdout", source, base, text
+    )
+    t = ctx.section(data, "tune")
+    ctx.table(t, "tune", _TUNE_KEYS)
+    planner = t.get("planner", "aids")
+    if planner not in ("aids", "paper"):
+        ctx.fail("tune.planner", planner, "must be 'aids' or 'paper'")
+    d = TuneSettings()
+    from jaxnav.experiments.config import Range
+
+    pos = Range(0.0, 1e6, lo_open=True)
+    name = t.get("optimizer", d.optimizer)
+    lr = ctx.number(t, "tune", "learning_rate", d.learning_rate, pos)
+    if not isinstance(name, str):
+        ctx.fail("tune.optimizer", name, "must be an optax optimiser's name")
+    try:
+        make_optimizer(name, lr)
+    except ValueError as exc:
+        ctx.fail("tune.optimizer", name, str(exc).split(": ", 1)[-1])
+    temps = t.get("temperature", list(d.temperature))
+    if isinstance(temps, int | float) and not isinstance(temps, bool):
+        temps = [temps, temps]
+    if not (
+        isinstance(temps, list)
+        and len(temps) == 2
+        and all(
+            isinstance(x, int | float) and not isinstance(x, bool) and 1e-6 <= x <= 1e6
+            for x in temps
+        )
+    ):
+        ctx.fail(
+            "tune.temperature", temps, "must be [first, last], each in [1e-6, 1e6]"
+        )
+    for key, choices in (("schedule", SCHEDULES), ("param", PARAMS)):
+        v = t.get(key, getattr(d, key))
+        if v not in choices:
+            ctx.fail(f"tune.{key}", v, f"must be one of {choices}")
+    lt = ctx.section(t, "loss")
+    ctx.table(lt, "tune.loss", _LOSS_KEYS)
+    dl = LossWeights.default()
+    nonneg = Range(0.0, 1e6)
+    loss = LossWeights(
+        *(
+            np.float32(
+                ctx.number(
+                    lt,
+                    "tune.loss",
+                    k,
+                    float(getattr(dl, k)),
+                    pos if k in ("margin", "softness") else nonneg,
+                )
+            )
+            for k in _LOSS_KEYS
+        )
+    )
+    settings = TuneSettings(
+        optimizer=name,
+        learning_rate=lr,
+        steps=ctx.integer(t, "tune.steps", d.steps, 1, hi=100_000),
+        batch_size=ctx.integer(t, "tune.batch_size", d.batch_size, 1, hi=100_000),
+        starts=ctx.integer(t, "tune.starts", d.starts, 1, hi=1024),
+        seed=ctx.integer(t, "tune.seed", d.seed, 0, hi=2**63 - 1),
+        temperature=(float(temps[0]), float(temps[1])),
+        schedule=t.get("schedule", d.schedule),
+        param=t.get("param", d.param),
+        clip=ctx.number(t, "tune", "clip", d.clip, Range(0.0, 1e6)),
+        checkpoint_every=ctx.integer(
+            t, "tune.checkpoint_every", d.checkpoint_every, 1, hi=100_000
+        ),
+        select_every=ctx.integer(t, "tune.select_every", d.select_every, 0, hi=100_000),
+        loss=loss,
+    )
+    bt = ctx.section(t, "baselines")
+    ctx.table(bt, "tune.baselines", _BASE_KEYS)
+    low = ctx.number(bt, "tune.baselines", "low", 0.01, Range(0.0, 1e6, lo_open=True))
+    high = ctx.number(bt, "tune.baselines", "high", 1.0, Range(low, 1e6, lo_open=True))
+    baselines = {
+        "low": low,
+        "high": high,
+        "batch": ctx.integer(bt, "tune.baselines.batch", 8, 1, hi=4096),
+        "full_grid": ctx.integer(bt, "tune.baselines.full_grid", 5, 2, hi=100),
+    }
+    return TuneStudy(source, text, train, hold, planner, settings, baselines)
+
+
+# ------------------------------------------------------------------ missions
+
+
+def _planner(kind: str):
+    from jaxnav.mission.planner import Planner
+
+    return Planner.paper() if kind == "paper" else Planner()
+
+
+def suite_groups(suite: Suite, planner: str = "aids", progress=None) -> list:
+    """The missions of a suite as :class:`~jaxnav.tune.closed_loop.Group` s, one
+    per static config (planned here, once, on the NumPy side)."""
+    from jaxnav.experiments.random_suite import study_scenarios
+    from jaxnav.maps import barn
+    from jaxnav.maps.clearance import make_clearance_map, stack_clearance_maps
+    from jaxnav.mission.spec import (
+        MissionConfig,
+        config_for,
+        make_params,
+        make_spec,
+        scenario_spec,
+        stack_pytrees,
+    )
+    from jaxnav.planning.route import global_plan
+    from jaxnav.tune.closed_loop import Group
+
+    items = {}  # cfg -> [(spec, cmap, grid, options, name)]
+
+    def add(cfg, spec, grid, opts, name):
+        items.setdefault(cfg, []).append(
+            (spec, make_clearance_map(grid), grid, opts, name)
+        )
+
+    for ref, sc in zip(suite.scenario_refs, suite.scenarios, strict=True):
+        cfg = config_for(sc)
+        spec, _ = scenario_spec(sc, cfg)
+        add(cfg, spec, sc.grid, sc.planner.astar_options(sc.robot), Path(ref).stem)
+    plan = _planner(planner)
+    if suite.random is not None:
+        r = suite.random
+        robot = presets.paper_robot()
+        dwa = plan.dwa_config(presets.paper_config())
+        cfg = MissionConfig(
+            dwa=dwa, max_steps=math.ceil(r.max_time / dwa.dt - 1e-9), max_key_nodes=64
+        )
+        params = make_params(max_time=r.max_time)
+        opts = plan.astar_options(robot)
+        for seed, grid, start, goal, obs in study_scenarios(
+            r.n, r.seed, density=r.density
+        ):
+            gp = global_plan(grid, start[:2], goal, opts)
+            spec = make_spec(
+                start,
+                goal,
+                gp.targets,
+                obs,
+                robot,
+                params,
+                cfg,
+                route=gp.route,
+                aids=plan.aids(),
+            )
+            add(cfg, spec, grid, opts, f"random-{seed}")
+    if suite.barn is not None:
+        data = barn.load_barn(suite.barn.path)
+        robot = presets.jackal_robot()
+        dwa = plan.dwa_config(presets.jackal_config())
+        cfg = MissionConfig(
+            dwa=dwa, max_steps=math.ceil(barn.TIME_LIMIT / dwa.dt), max_key_nodes=64
+        )
+        params = make_params(
+            switch_radius=0.5,
+            goal_tolerance=barn.GOAL_RADIUS,
+            max_time=barn.TIME_LIMIT,
+            stuck_time=10.0,
+        )
+        opts = plan.astar_options(robot)
+        for w in suite.barn.worlds:
+            grid = barn.barn_grid(data, w)
+            gp = global_plan(grid, barn.START[:2], barn.GOAL, opts)
+            spec = make_spec(
+                barn.START,
+                barn.GOAL,
+                gp.targets,
+                [],
+                robot,
+                params,
+                cfg,
+                route=gp.route,
+                aids=plan.aids(),
+            )
+            add(cfg, spec, grid, opts, f"barn-{w}")
+    groups = []
+    for cfg, rows in items.items():
+        specs, cmaps, grids, options, names = zip(*rows, strict=True)
+        groups.append(
+            Group(
+                stack_pytrees(list(specs)),
+                stack_clearance_maps(list(cmaps)),
+                cfg,
+                grids,
+                options,
+                names,
+            )
+        )
+    return groups
+
+
+def _digests(suite: Suite) -> dict:
+    out = {}
+    for ref, sc in zip(suite.scenario_refs, suite.scenarios, strict=True):
+        out[ref] = records.array_digest(sc.grid.occupied)
+    if suite.barn is not None:
+        f = Path(suite.barn.path) / "grids_extended.npy"
+        out["barn"] = records.file_digest(f) if f.is_file() else None
+    return out
+
+
+# -------------------------------------------------------------------- runner
+
+
+class _Evals:
+    """Hard evaluations on the training suite, kept in ``evals.jsonl`` and reused
+    by a rerun (keyed by the weights' float32 values)."""
+
+    def __init__(self, path: Path, groups):
+        self.path, self.groups, self.seen = path, groups, {}
+        if path.is_file():
+            for line in path.read_text(encoding="utf-8").splitlines():
+                try:
+                    row = json.loads(line)
+                except ValueError:  # a line cut by a kill
+                    continue
+                self.seen[self._key(row["weights"])] = row
+
+    @staticmethod
+    def _key(w):
+        return tuple(float(np.float32(x)) for x in w)
+
+    def __call__(self, weights) -> list:
+        from jaxnav.tune.evaluate import hard_eval, summarize
+
+        weights = np.asarray(weights, np.float64)
+        todo = [w for w in weights if self._key(w) not in self.seen]
+        if todo:
+            todo = np.unique(np.float32(todo), axis=0).astype(np.float64)
+            new = [summarize(o) for o in hard_eval(self.groups, todo)]
+            with open(self.path, "a", encoding="utf-8") as fh:
+                for w, s in zip(todo, new, strict=True):
+                    row = {"weights": [float(x) for x in w], **s}
+                    self.seen[self._key(w)] = row
+                    fh.write(records.dumps(row) + "\n")
+                fh.flush()
+        out = []
+        for w in weights:
+            s = self.seen[self._key(w)]
+            out.append((s["objective"], s["robot_steps"], s))
+        return out
+
+
+def _plot_loss(history, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    loss = np.array([h["loss"] for h in history])
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    for s in range(loss.shape[1]):
+        ax.plot(loss[:, s], label=f"start {s}")
+    ax.set_xlabel("step")
+    ax.set_ylabel("closed-loop loss (minibatch)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _tuned_toml(w, source: str) -> str:
+    lines = [
+        f"# jaxnav tune {source}: the tuned weights (paste into a scenario or",
+        "# study file)",
+        "[weights]",
+    ]
+    names = ("heading", "velocity", "clearance", "smooth")
+    return (
+        "\n".join(
+            lines + [f"{n} = {float(x):.6g}" for n, x in zip(names, w, strict=True)]
+        )
+        + "\n"
+    )
+
+
+def run_tune(
+    study: TuneStudy,
+    out_dir,
+    baselines: bool = False,
+    progress: bool = True,
+    fresh: bool = False,
+    wait: bool = True,
+) -> dict:
+    """Run (or resume) a tuning study; returns the report (module docstring)."""
+    from tqdm import tqdm
+
+    from jaxnav.tune import baselines as bl
+    from jaxnav.tune.evaluate import hard_eval, summarize
+    from jaxnav.tune.search import (
+        candidates,
+        init_state,
+        load_state,
+        normalized,
+        save_state,
+        training_objective,
+        tune_step,
+    )
+
+    out = Path(out_dir)
+    settings = study.settings
+    paper = np.array(presets.PAPER_WEIGHTS, np.float64)
+    notify = (lambda m: print(m, file=sys.stderr)) if progress else None
+    with records.folder_lock(out, wait=wait, notify=notify):
+        if fresh:
+            for name in ("study.json", "checkpoint.npz", "evals.jsonl", "report.json"):
+                (out / name).unlink(missing_ok=True)
+        fp, record = records.stamp(
+            {
+                "study": study.to_dict(),
+                "inputs": {
+                    "train": _digests(study.train),
+                    "holdout": _digests(study.holdout),
+                },
+            }
+        )
+        records.claim(
+            out / "study.json",
+            {
+                "fingerprint": fp,
+                "study_file": study.source,
+                "study_text": study.text,
+                **record,
+            },
+        )
+        t0 = time.perf_counter()
+        train = suite_groups(study.train, study.planner)
+        objective = training_objective(train, settings)
+        ck = out / "checkpoint.npz"
+        state = load_state(ck, settings, paper)
+        state = init_state(settings, paper) if state is None else state
+        bar = tqdm(
+            total=settings.steps,
+            initial=state.step,
+            desc="tune",
+            disable=not progress,
+            file=sys.stderr,
+        )
+        while state.step < settings.steps:
+            state = tune_step(state, settings, objective)
+            bar.update(1)
+            bar.set_postfix(loss=f"{np.mean(state.history[-1]['loss']):.4f}")
+            if (
+                state.step % settings.checkpoint_every == 0
+                or state.step == settings.steps
+            ):
+                save_state(state, ck)
+        bar.close()
+        tune_wall = time.perf_counter() - t0
+        finals = candidates(state, settings)
+        evals = _Evals(out / "evals.jsonl", train)
+        scored = evals(finals)
+        pick = int(np.argmax([s[0] for s in scored]))  # the first on ties
+        tuned = finals[pick]
+        budget = state.robot_steps + sum(s[1] for s in scored)
+        _write_curves(out, state, settings)
+        records.write_text(out / "tuned.toml", _tuned_toml(tuned, study.source))
+        results = {
+            "tuned": {
+                "weights": tuned,
+                "train": scored[pick][2],
+                "wall_s": tune_wall,
+                "candidates": len(finals),
+                "gradient_robot_steps": state.robot_steps,
+                "robot_steps": budget,
+            },
+            "paper": {
+                "weights": normalized(paper),
+                "train": evals(normalized(paper)[None])[0][2],
+            },
+        }
+        cost = float(np.mean([s[1] for s in scored]))
+        for method in bl.METHODS:
+            key = f"{'grid' if method == 'grid' else method}_best"
+            if not baselines:
+                results[key] = None
+                continue
+            t1 = time.perf_counter()
+            res = bl.run_baseline(
+                method,
+                evals,
+                budget,
+                cost,
+                low=study.baselines["low"],
+                high=study.baselines["high"],
+                seed=settings.seed,
+                batch=study.baselines["batch"],
+                x0=paper,
+            )
+            if res is None or res.best is None:
+                results[key] = {"skipped": bl.available(method) or "no candidate fit"}
+                continue
+            results[key] = {
+                "weights": normalized(np.array(res.best.weights)),
+                "train": res.best.summary,
+                "robot_steps": res.robot_steps,
+                "candidates": len(res.trials),
+                "note": res.note,
+                "wall_s": time.perf_counter() - t1,
+            }
+        hold = suite_groups(study.holdout, study.planner)
+        todo = [k for k in results if results[k] and "weights" in results[k]]
+        outcomes = hard_eval(hold, np.array([results[k]["weights"] for k in todo]))
+        by_key = dict(zip(todo, outcomes, strict=True))
+        for k, o in by_key.items():
+            hold_summary = summarize(o)
+            hold_summary["holdout_robot_steps"] = hold_summary.pop("robot_steps")
+            hold_summary.pop("weights")
+            results[k] = {
+                **results[k],
+                **hold_summary,
+                "per_mission": {"success": o.success, "time_s": o.time_s},
+            }
+        both = by_key["tuned"].success & by_key["paper"].success
+        common = {
+            "missions": int(both.sum()),
+            "tuned_time_to_goal": float(by_key["tuned"].time_s[both].mean())
+            if both.any()
+            else None,
+            "paper_time_to_goal": float(by_key["paper"].time_s[both].mean())
+            if both.any()
+            else None,
+        }
+        full = study.baselines["full_grid"] ** 4
+        report = {
+            **{k: results.get(k) for k in REPORT_KEYS},
+            "budget_robot_steps": budget,
+            "full_grid": {"settings": full, "robot_steps_estimate": full * cost},
+            "holdout_missions": int(sum(g.n for g in hold)),
+            "holdout_names": [n for g in hold for n in g.names],
+            "tuned_vs_paper_common_successes": common,
+            "train_missions": int(sum(g.n for g in train)),
+            "budget_definition": "mission steps until each mission ended; gradient "
+            "evaluations count their forward steps 3x",
+        }
+        records.write_text(out / "report.json", records.dumps(report, indent=2))
+        return report
+
+
+def _write_curves(out: Path, state, settings) -> None:
+    from jaxnav.experiments.tables import to_csv
+
+    rows = []
+    for h in state.history:
+        for s, v in enumerate(h["loss"]):
+            rows.append(
+                {
+                    "step": h["step"],
+                    "start": s,
+                    "loss": v,
+                    "temperature": h["temperature"],
+                    "grad_norm": h["grad_norm"][s],
+                }
+            )
+    records.write_text(out / "loss.csv", to_csv(rows))
+    path_rows = []
+    for step, ws in enumerate(state.path):
+        for s, w in enumerate(ws):
+            path_rows.append(
+                {
+                    "step": step,
+                    "start": s,
+                    **dict(
+                        zip(
+                            ("heading", "velocity", "clearance", "smooth"),
+                            w,
+                            strict=True,
+                        )
+                    ),
+                }
+            )
+    records.write_text(out / "path.csv", to_csv(path_rows))
+    _plot_loss(state.history, out / "loss.png")

@@ -1,0 +1,192 @@
+"""``jaxnav tune``: the study format's [tune] and [holdout] tables, a whole run
+(loss curve, tuned.toml, report.json with every method at the same budget), and a
+run killed with SIGKILL that resumes to the same weights."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from jaxnav.experiments.config import ScenarioError
+from jaxnav.experiments.tuning import REPORT_KEYS, parse_tune_study, run_tune
+from tests.helpers import ROOM_ROWS
+
+ROOM = """[map]
+rows = {rows}
+[start]
+x = {x}
+y = {y}
+[goal]
+x = 15.5
+y = 6.0
+[planner]
+max_time = 5.0
+"""
+STARTS = ((7.0, 9.0), (7.5, 3.0), (11.0, 9.0), (10.5, 2.5))
+
+
+def _study(tmp_path: Path, steps=2, extra="") -> Path:
+    for i, (x, y) in enumerate(STARTS):
+        (tmp_path / f"room{i}.toml").write_text(
+            ROOM.format(rows=json.dumps(ROOM_ROWS), x=x, y=y)
+        )
+    text = f"""
+[suite]
+scenarios = ["room0.toml", "room1.toml"]
+[holdout]
+scenarios = ["room2.toml", "room3.toml"]
+[tune]
+steps = {steps}
+batch_size = 2
+starts = 2
+checkpoint_every = 1
+temperature = [0.5, 0.2]
+[tune.baselines]
+batch = 2
+{extra}
+"""
+    path = tmp_path / "study.toml"
+    path.write_text(text)
+    return path
+
+
+def _parse(tmp_path, data):
+    return parse_tune_study(data, "s.toml", tmp_path)
+
+
+@pytest.mark.parametrize(
+    ("patch", "where"),
+    [
+        ({"tune": {"optimizer": "adamm"}}, "tune.optimizer"),
+        ({"tune": {"steps": 0}}, "tune.steps"),
+        ({"tune": {"temperature": [1.0]}}, "tune.temperature"),
+        ({"tune": {"bogus": 1}}, "tune.bogus"),
+        ({"tune": {"loss": {"time": -1.0}}}, "tune.loss.time"),
+        ({"tune": {"planner": "none"}}, "tune.planner"),
+        ({"holdout": {"barn": {"path": "x", "range": [0, 10]}}}, "holdout.barn.range"),
+        ({"holdout": {"barn": {"path": "x", "worlds": [400]}}}, "holdout.barn.worlds"),
+        ({"weights": {}}, "weights"),
+    ],
+)
+def test_bad_tune_tables_are_refused_naming_the_key(tmp_path, patch, where):
+    data = {"suite": {"random": {"n": 1}}, "holdout": {"random": {"n": 1}}}
+    for k, v in patch.items():
+        data[k] = {**data.get(k, {}), **v}
+    with pytest.raises(ScenarioError, match=where.replace(".", r"\.")):
+        _parse(tmp_path, data)
+
+
+def test_holdout_takes_the_keys_of_suite(tmp_path):
+    data = {
+        "suite": {"random": {"n": 2, "seed": 3}},
+        "holdout": {
+            "random": {"n": 4, "seed": 9, "density": 0.2},
+            "barn": {"path": "b", "range": [0, 300, 6]},
+        },
+        "tune": {"optimizer": "sgd", "temperature": 0.3, "loss": {"jerk": 0.0}},
+    }
+    st = _parse(tmp_path, data)
+    assert st.holdout.random.n == 4 and st.holdout.random.density == 0.2
+    assert st.holdout.barn.worlds == tuple(range(0, 300, 6))
+    assert st.settings.optimizer == "sgd" and st.settings.temperature == (0.3, 0.3)
+    assert float(st.settings.loss.jerk) == 0.0
+    with pytest.raises(ScenarioError, match=r"\[holdout\] section is missing"):
+        _parse(tmp_path, {"suite": {"random": {"n": 1}}})
+
+
+@pytest.mark.slow  # compiles the soft loop, its gradient and the hard loop
+def test_a_whole_run_writes_every_result(tmp_path):
+    from jaxnav.experiments.scenario import parse_scenario
+
+    study = __import__("jaxnav.experiments.tuning", fromlist=["x"]).load_tune_study(
+        _study(tmp_path)
+    )
+    out = tmp_path / "out"
+    report = run_tune(study, out, baselines=True, progress=False)
+    for name in (
+        "loss.csv",
+        "loss.png",
+        "path.csv",
+        "tuned.toml",
+        "report.json",
+        "checkpoint.npz",
+        "study.json",
+    ):
+        assert (out / name).is_file(), name
+    assert set(REPORT_KEYS) <= set(report) and report["budget_robot_steps"] > 0
+    for key in REPORT_KEYS:
+        r = report[key]
+        if "skipped" in r:
+            continue
+        assert {"weights", "success", "collision", "time_to_goal", "smoothness"} <= set(
+            r
+        )
+        if key.endswith("_best"):
+            assert r["robot_steps"] <= report["budget_robot_steps"]
+    weights = tomllib.loads((out / "tuned.toml").read_text())["weights"]
+    sc = parse_scenario(
+        {
+            "map": {"rows": ROOM_ROWS},
+            "start": {"x": 7.0, "y": 9.0},
+            "goal": {"x": 15.5, "y": 6.0},
+            "weights": weights,
+        }
+    )
+    assert sc.weights.heading == pytest.approx(report["tuned"]["weights"][0])
+    again = run_tune(study, out, baselines=True, progress=False)  # all reused
+    assert again["tuned"]["weights"] == report["tuned"]["weights"]
+
+
+@pytest.mark.slow  # three processes, each loading the compiled loop
+def test_a_run_killed_with_sigkill_resumes_to_the_same_weights(tmp_path):
+    path = _study(tmp_path, steps=5)
+    env = {
+        **os.environ,
+        "JAXNAV_NO_COMPILE_CACHE": "0",
+        "XDG_CACHE_HOME": str(tmp_path / "cache"),
+    }
+    cmd = [sys.executable, "-m", "jaxnav.cli", "tune", str(path), "--no-progress"]
+    subprocess.run(
+        [*cmd, "--out", str(tmp_path / "whole")],
+        env=env,
+        check=True,
+        capture_output=True,
+    )
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen(
+        [*cmd, "--out", str(killed)],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    ck = killed / "checkpoint.npz"
+    while proc.poll() is None:
+        if ck.is_file() and _step(ck) >= 2:
+            proc.send_signal(signal.SIGKILL)
+            break
+        time.sleep(0.2)
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL, "the run ended before it was killed"
+    subprocess.run(
+        [*cmd, "--out", str(killed)], env=env, check=True, capture_output=True
+    )
+    a = json.loads((tmp_path / "whole" / "report.json").read_text())["tuned"]
+    b = json.loads((killed / "report.json").read_text())["tuned"]
+    assert a["weights"] == b["weights"]
+
+
+def _step(path: Path) -> int:
+    try:
+        with np.load(path) as z:
+            return int(json.loads(str(z["meta"]))["step"])
+    except (OSError, ValueError, KeyError):
+        return -1
