@@ -53,7 +53,7 @@ import hashlib
 import json
 import math
 import sys
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -249,14 +249,13 @@ def missions(study, cases=None):
     cases = _cases(study) if cases is None else cases
     dt = MissionConfig().dwa.dt
     steps = study.max_steps or max(math.ceil(c.max_time / dt - 1e-9) for c in cases)
-    slots = max([MissionConfig().dwa.max_obstacles] + [len(c.obstacles) for c in cases])
+    slots = max([MissionConfig().max_discs] + [len(c.obstacles) for c in cases])
     plans, groups = [], {}
     for ci, case in enumerate(cases):
         for variant in study.planners or [None]:
             planner = case.planner if variant is None else variant.planner
             name = planner.kind if variant is None else variant.name
             dwa = planner.dwa_config(preset(case.preset)[2])
-            dwa = replace(dwa, max_obstacles=slots)
             group = groups.setdefault(dwa, len(groups))
             robot = RobotParams(*map(float, case.robot))
             opts = planner.astar_options(robot)
@@ -265,7 +264,10 @@ def missions(study, cases=None):
     n_keys = max(len(p[4].targets) for p in plans)
     cfgs = [
         MissionConfig(
-            dwa=dwa, max_steps=steps, max_key_nodes=16 * math.ceil(n_keys / 16)
+            dwa=dwa,
+            max_steps=steps,
+            max_key_nodes=16 * math.ceil(n_keys / 16),
+            max_discs=slots,
         )
         for dwa in groups
     ]

@@ -7,8 +7,10 @@ time ``t = k dt``:
 1. Pop-up obstacles activate: a disc becomes active (and stays so) at the first step
    with ``t >= appear_at`` or the robot centre within ``trigger`` of its spawn point;
    from then on it moves at constant velocity from there.
-2. The DWA sees the active discs whose gap to the robot centre (centre distance minus
-   their radius) is ``<= sensor_range``; static obstacles come from the clearance map.
+2. The robot sees the active discs whose gap to the robot centre (centre distance
+   minus their radius) is ``<= sensor_range``, the nearest ``cfg.dwa.max_obstacles``
+   of them (a mission may have many more, ``MissionConfig.max_discs``); static
+   obstacles come from the clearance map.
 3. Guidance (:mod:`jaxnav.mission.aids`): the target is the current key node or, by
    ``Aids.guidance``, the route look-ahead point.
 4. :func:`jaxnav.control.dwa.select_control` steers toward the target, unless a
@@ -225,6 +227,16 @@ def init_carry(spec: MissionSpec, cmap: ClearanceMap) -> MissionCarry:
     )
 
 
+def _nearest(seen: Obstacles, gap, k: int) -> Obstacles:
+    """The ``k`` visible discs nearest the robot by ``gap`` (all of them when there
+    are at most ``k`` slots): only they enter the DWA's rollout and the aids, so a
+    step costs ``O(n)`` in the number of discs and compiles for ``k``."""
+    if seen.xy.shape[0] <= k:
+        return seen
+    _, idx = jax.lax.top_k(-jnp.where(seen.active, gap, _FAR), k)
+    return jax.tree.map(lambda a: a[idx], seen)
+
+
 def _heading_error(state: State, target):
     """[rad] from the heading to the direction of ``target`` (0 on top of it)."""
     d = target - state.pose[:2]
@@ -270,30 +282,34 @@ def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg):
     on = c.obs_on | fire
     t_on = jnp.where(fire, t, c.obs_t_on)
     xy_now = _obstacle_xy(obs, t_on, t)
-    # 2. what the DWA sees
+    # 2. what the robot sees: the nearest visible discs (cfg.dwa.max_obstacles)
     gap_c = jnp.sqrt(jnp.sum((xy_now - pos[None, :]) ** 2, axis=1)) - obs.radius
-    visible = on & (gap_c <= prm.sensor_range)
-    vel_now = jnp.where(on[:, None], obs.vel, 0.0)
-    seen = Obstacles(
-        xy=jnp.where(on[:, None], xy_now, obs.xy),
-        vel=vel_now,
-        radius=obs.radius,
-        active=visible,
+    visible_all = on & (gap_c <= prm.sensor_range)
+    seen = _nearest(
+        Obstacles(
+            xy=jnp.where(on[:, None], xy_now, obs.xy),
+            vel=jnp.where(on[:, None], obs.vel, 0.0),
+            radius=obs.radius,
+            active=visible_all,
+        ),
+        gap_c,
+        cfg.dwa.max_obstacles,
     )
+    visible, vel_now = seen.active, seen.vel
     # 3. guidance: the key node, or the route look-ahead point (what the robot
     # stands in cannot block its view: clearance below its own counts as clear)
     sight = jnp.minimum(need, lookup_clearance(cmap, pos) - 0.02)
     key_xy = keys.xy[c.key_idx]
     key_clear = help_.segment_clear(
-        cmap, pos, key_xy, sight, seen.xy, obs.radius, visible
+        cmap, pos, key_xy, sight, seen.xy, seen.radius, visible
     )
     reach = aids.lookahead + jnp.abs(c.state.vel[0]) * aids.lookahead_time
     route_idx, look_xy, _ = help_.route_target(
-        pos, c.route_idx, spec.route, cmap, sight, seen.xy, obs.radius, visible, reach
+        pos, c.route_idx, spec.route, cmap, sight, seen.xy, seen.radius, visible, reach
     )
     use_look = (aids.guidance == 2) | ((aids.guidance == 1) & ~key_clear)
     target = jnp.where(use_look, look_xy, key_xy)
-    threat = help_.threats(pos, seen.xy, vel_now, obs.radius, visible, need)
+    threat = help_.threats(pos, seen.xy, vel_now, seen.radius, visible, need)
     evading = aids.evade & jnp.any(threat)
     # 4. control: the DWA, or the command of a recovery mode
     vel, info = dwa.select_control(c.state, target, seen, cmap, weights, robot, cfg.dwa)
@@ -301,12 +317,12 @@ def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg):
         vel = dwa.soft_select(info, vel, prm.temperature)
     err = _heading_error(c.state, target)
     stalled = (c.steps - c.last_progress).astype(jnp.float32) * dt >= aids.replan_time
-    wait = help_.wait_needed(pos, target, seen.xy, vel_now, obs.radius, visible, need)
+    wait = help_.wait_needed(pos, target, seen.xy, vel_now, seen.radius, visible, need)
     mode = _mode(c, aids, info, err, stalled, wait, evading, robot, dt)
     braking = dynamics.braking_command(c.state, robot, cfg.dwa)
     rec_vel, rec_ok = help_.recovery_command(mode, info, err, robot.w_max, braking)
     flee = help_.flee_command(
-        c.state, info, cmap, seen.xy, vel_now, obs.radius, threat
+        c.state, info, cmap, seen.xy, vel_now, seen.radius, threat
     )
     rec_vel = jnp.where(mode == EVADE, flee, rec_vel)
     mode = jnp.where(rec_ok | (mode == EVADE), mode, DRIVE)
@@ -340,7 +356,7 @@ def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg):
     # 7. replanning requests
     idle = (steps - jnp.maximum(last, c.last_replan)).astype(jnp.float32) * dt
     blocked = help_.blocked_ahead(
-        route_idx, spec.route, seen.xy, vel_now, obs.radius, visible, need
+        route_idx, spec.route, seen.xy, vel_now, seen.radius, visible, need
     )
     periodic = (steps - c.last_replan).astype(jnp.float32) * dt >= aids.replan_period
     ask = aids.replan & ~c.replan & ((idle >= aids.replan_time) | blocked | periodic)
@@ -376,7 +392,7 @@ def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg):
         turns=c.turns + onset.astype(jnp.int32),
         min_clearance=jnp.minimum(c.min_clearance, gap),
         n_braking=c.n_braking + (~info.any_admissible).astype(jnp.int32),
-        obs_seen=c.obs_seen | visible,
+        obs_seen=c.obs_seen | visible_all,
         route_idx=route_idx,
         mode=mode,
         mode_steps=jnp.where(entered, 0, c.mode_steps + 1),

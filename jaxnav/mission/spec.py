@@ -82,12 +82,14 @@ class MissionConfig:
     """Static part of a mission (fixes shapes; a new value recompiles).
 
     Attributes:
-        dwa: the DWA config (``dt``, samples, ``max_obstacles`` = dynamic slots).
+        dwa: the DWA config (``dt``, samples; ``max_obstacles``: the nearest discs
+            the robot sees).
         max_steps: scan length; trajectories are ``[max_steps + 1, 5]``.
         max_key_nodes: key-node slots (padding repeats the goal).
         turn_rate: [rad/s] ``|w|`` at or above which the robot counts as turning
             (``turns`` counts turn onsets and reversals of the turn direction).
         max_route_points: points of the resampled dense route (:func:`make_route`).
+        max_discs: dynamic disc slots of a mission (its discs, padded).
         soft: command the softmax expectation of the admissible samples
             (:func:`jaxnav.control.dwa.soft_select`, ``MissionParams.temperature``)
             instead of the DWA's argmax: the loop is then differentiable in the
@@ -100,6 +102,7 @@ class MissionConfig:
     turn_rate: float = 0.05
     max_route_points: int = 256
     soft: bool = False
+    max_discs: int = 4
 
     def __post_init__(self):
         if (
@@ -116,7 +119,7 @@ class MissionConfig:
 
 
 class DynamicObstacles(NamedTuple):
-    """Dynamic discs of one mission, padded to ``cfg.dwa.max_obstacles`` slots."""
+    """Dynamic discs of one mission, padded to ``cfg.max_discs`` slots."""
 
     xy: Array  # [n, 2] [m] spawn position
     vel: Array  # [n, 2] [m/s] constant velocity once active
@@ -176,7 +179,7 @@ def make_obstacles(obstacles, n_slots: int) -> DynamicObstacles:
     slots (padding: never active)."""
     if len(obstacles) > n_slots:
         raise ValueError(
-            f"{len(obstacles)} dynamic obstacles do not fit max_obstacles={n_slots}"
+            f"{len(obstacles)} dynamic obstacles do not fit max_discs={n_slots}"
         )
     n = len(obstacles)
     arr = np.zeros((n_slots, 7), dtype=np.float64)
@@ -301,7 +304,7 @@ def make_spec(start, goal, targets, obstacles, robot, params, cfg, route=None,
         ),
         goal=np.asarray(goal, dtype=np.float32).reshape(2),
         keys=pad_key_nodes(targets, cfg.max_key_nodes),
-        obstacles=make_obstacles(obstacles, cfg.dwa.max_obstacles),
+        obstacles=make_obstacles(obstacles, cfg.max_discs),
         robot=float32_leaves(robot),
         params=params,
         route=make_route(route, cfg.max_route_points),
@@ -349,14 +352,14 @@ def scenario_spec(scenario, cfg: MissionConfig):
 def config_for(scenario, base: MissionConfig | None = None) -> MissionConfig:
     """A :class:`MissionConfig` for a scenario: ``base`` (default: the DWA config of
     the scenario's robot preset) with the scenario planner's readings of the DWA,
-    enough obstacle slots, and ``max(max_time / dt, base.max_steps)`` steps, so
+    enough disc slots, and ``max(max_time / dt, base.max_steps)`` steps, so
     that scenarios of different lengths share one compiled scan (a mission still
     ends at its own ``max_time``, and the chunked runs stop when it has)."""
     base = base or MissionConfig(dwa=preset(scenario.robot_preset)[2])
     dwa = scenario.planner.dwa_config(base.dwa)
-    dwa = replace(dwa, max_obstacles=max(dwa.max_obstacles, len(scenario.obstacles)))
+    discs = max(base.max_discs, len(scenario.obstacles))
     steps = max(int(np.ceil(scenario.max_time / dwa.dt - 1e-9)), base.max_steps)
-    return replace(base, dwa=dwa, max_steps=steps)
+    return replace(base, dwa=dwa, max_steps=steps, max_discs=discs)
 
 
 def stack_pytrees(items):

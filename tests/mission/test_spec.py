@@ -42,4 +42,5 @@ def test_config_for_fits_the_scenario_steps_and_obstacle_slots():
     scen = room_scenario([ROOM_POPUP] * 5)
     cfg = config_for(scen, MissionConfig(max_steps=7))
     assert cfg.max_steps == 400  # 40 s at 0.1 s
-    assert cfg.dwa.max_obstacles == 5
+    assert cfg.max_discs == 5  # every disc has a slot ...
+    assert cfg.dwa.max_obstacles == 4  # ... and the robot sees the nearest 4
