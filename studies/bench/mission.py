@@ -1,11 +1,18 @@
 """Closed-loop throughput: robot-steps per second of whole batched missions.
 
-1024 missions (improved-A* key nodes + DWA, 4 dynamic obstacles each) on one 45x45
-map at the paper window (N = 63 samples, T = 30 rollout steps), vmapped and scanned
-in one compiled call (``jaxnav.batch.simulate_missions``). One robot-step is one
-closed-loop step of one mission: obstacle update, one full DWA step, motion and
-event checks. Beside it, in the same run, the bare DWA step at the same batch
-(``jaxnav.batch.select_controls_flat``).
+Missions (improved-A* key nodes + DWA, 4 dynamic obstacles each) on one 45x45 map at
+the paper window (N = 63 samples, T = 30 rollout steps), run for a fixed number of
+steps. One robot-step is one closed-loop step of one mission: obstacle update, one
+full DWA step, motion and event checks. Rows, all in the same run:
+
+* ``paper``: the paper's loop (every aid off), vmapped and scanned in one compiled
+  call (``jaxnav.batch.simulate_missions``);
+* ``paper, chunked``: the same through the host loop of chunks
+  (``jaxnav.batch.simulate_flat``, 50 steps a call);
+* ``aids``: every planning aid on (``jaxnav.mission.planner.Planner()``: route
+  guidance, recovery, configuration-space plans), in chunks, replanned on the host
+  between them when a mission asks;
+* the bare DWA step at the same batch (``jaxnav.batch.select_controls_flat``).
 
 Usage: python studies/bench/mission.py [--quick] [--json FILE]
 """
@@ -28,6 +35,8 @@ from jaxnav.maps.builtin import builtin_map
 from jaxnav.maps.clearance import make_clearance_map
 from jaxnav.maps.grid import cell_to_world
 from jaxnav.maps.random import random_map
+from jaxnav.mission.planner import Planner
+from jaxnav.mission.replan import Replanner
 from jaxnav.mission.spec import MissionConfig, make_params, make_spec, stack_pytrees
 from jaxnav.planning.route import global_plan
 from jaxnav.types import Obstacles, State
@@ -40,17 +49,19 @@ def _map():
         return random_map(45, 45, 0.2, seed=0)
 
 
-def make_specs(grid, n, cfg, seed=0):
-    """``n`` seeded missions: random free start/goal, key nodes, 4 obstacles."""
+def make_specs(grid, n, cfg, planner, seed=0):
+    """``n`` seeded missions: random free start/goal, key nodes, 4 obstacles; and
+    their A* options (for replanning)."""
     rng = np.random.default_rng(seed)
     free = np.argwhere(~grid.occupied)
     robot = presets.paper_robot()
     params = make_params(max_time=1e6, stuck_time=1e6)  # run every step
+    opts = planner.astar_options(robot)
     specs = []
     while len(specs) < n:
         a, b = free[rng.choice(len(free), 2, replace=False)]
         start, goal = cell_to_world(grid, a), cell_to_world(grid, b)
-        targets, plan = global_plan(grid, start, goal, "improved", 0.2)
+        targets, route, plan = global_plan(grid, start, goal, opts)
         if plan is None or not plan.success or len(targets) > cfg.max_key_nodes:
             continue
         path = plan.xy
@@ -60,8 +71,11 @@ def make_specs(grid, n, cfg, seed=0):
             vx, vy = rng.normal(0, 0.2, 2)
             obs.append(ObstacleSpec(x, y, 0.3, vx, vy, rng.uniform(0, 20)))
         theta = rng.uniform(-np.pi, np.pi)
-        specs.append(make_spec((*start, theta), goal, targets, obs, robot, params, cfg))
-    return stack_pytrees(specs)
+        specs.append(
+            make_spec((*start, theta), goal, targets, obs, robot, params, cfg,
+                      route=route, aids=planner.aids())  # fmt: skip
+        )
+    return stack_pytrees(specs), opts
 
 
 def _time(fn, repeats):
@@ -84,18 +98,37 @@ def main():
     repeats = 1 if args.quick else 2
     grid = _map()
     cmap = make_clearance_map(grid)
-    cfg = MissionConfig(max_steps=steps, max_key_nodes=32)
     weights1 = presets.paper_weights()
+    paper, aids = Planner.paper(), Planner()
+    cfgs = {
+        p: MissionConfig(
+            dwa=p.dwa_config(presets.paper_config()), max_steps=steps, max_key_nodes=32
+        )
+        for p in (paper, aids)
+    }
     rows = []
     for b in batches:
-        specs = make_specs(grid, b, cfg)
+        specs, _ = make_specs(grid, b, cfgs[paper], paper)
+        aided, opts = make_specs(grid, b, cfgs[aids], aids)
         weights = jax.tree.map(lambda a: jnp.reshape(a, (1,)), weights1)
+        wflat = jax.tree.map(lambda a, b=b: jnp.full((b,), a), weights1)
         specs_j = jax.tree.map(jnp.asarray, specs)
 
-        def run_missions(s=specs_j, w=weights):
+        def run_missions(s=specs_j, w=weights, cfg=cfgs[paper]):
             return batch.simulate_missions(s, cmap, w, cfg)
 
+        def run_chunked(s=specs, w=wflat, cfg=cfgs[paper]):
+            return batch.simulate_flat(s, cmap, w, cfg, chunk=50)[0]
+
+        def run_aids(s=aided, w=wflat, cfg=cfgs[aids], b=b, opts=opts):
+            replanner = Replanner.for_batch([grid] * b, [opts] * b, cfg)
+            met = batch.simulate_flat(s, cmap, w, cfg, chunk=50, replanner=replanner)
+            run_aids.replans = int(np.sum(met[0].n_replans))
+            return met[0]
+
         secs = _time(run_missions, repeats)
+        chunked = _time(run_chunked, repeats)
+        aided_secs = _time(run_aids, repeats)
         # the bare DWA step at the same batch, same map, 4 active discs
         states = State(jnp.asarray(specs.start.pose), jnp.zeros((b, 2)) + 0.5)
         obs = Obstacles(
@@ -105,17 +138,18 @@ def main():
             active=jnp.ones((b, 4), bool),
         )
         targets = jnp.asarray(specs.keys.xy[:, 0])
-        wflat = jax.tree.map(lambda a, b=b: jnp.full((b,), a), weights1)
         robot = presets.paper_robot()
         n_dwa = 20
+        cfg = cfgs[paper]
 
         def dwa_steps(
-            states=states, obs=obs, targets=targets, wflat=wflat, robot=robot, n=n_dwa
-        ):
+            states=states, obs=obs, targets=targets, wflat=wflat, robot=robot,
+            n=n_dwa, dwa_cfg=cfg.dwa,
+        ):  # fmt: skip
             out = None
             for _ in range(n):
                 out = batch.select_controls_flat(
-                    states, targets, obs, cmap, wflat, robot, cfg.dwa, with_info=False
+                    states, targets, obs, cmap, wflat, robot, dwa_cfg, with_info=False
                 )
             return out
 
@@ -129,15 +163,20 @@ def main():
                 "map": grid.name,
                 "seconds": secs,
                 "robot_steps_per_s": b * steps / secs,
+                "chunked_robot_steps_per_s": b * steps / chunked,
+                "aids_robot_steps_per_s": b * steps / aided_secs,
+                "aids_replans": run_aids.replans,
                 "dwa_robot_steps_per_s": b * n_dwa / dwa_secs,
             }
         )
         r = rows[-1]
-        ratio = r["robot_steps_per_s"] / r["dwa_robot_steps_per_s"]
+        ratio = r["aids_robot_steps_per_s"] / r["chunked_robot_steps_per_s"]
         print(
-            f"B={b:5d}  steps={steps}  mission {r['robot_steps_per_s']:10.0f} "
-            f"robot-steps/s   bare DWA step {r['dwa_robot_steps_per_s']:10.0f} "
-            f"robot-steps/s   ratio {ratio:.2f}"
+            f"B={b:5d}  steps={steps}  paper {r['robot_steps_per_s']:8.0f}  "
+            f"paper, chunked {r['chunked_robot_steps_per_s']:8.0f}  aids "
+            f"{r['aids_robot_steps_per_s']:8.0f} ({r['aids_replans']} replans)  "
+            f"robot-steps/s; aids / paper (chunked) {ratio:.2f}; bare DWA step "
+            f"{r['dwa_robot_steps_per_s']:8.0f}"
         )
     out = {
         "rows": rows,
