@@ -58,7 +58,9 @@ class Need(NamedTuple):
     Attributes:
         what: what is allocated (``"clearance field"``).
         bytes: how much.
-        cause: the input that causes it (``"s.toml: map.file = 'x.map' (...)"``).
+        cause: the input that causes it (``"s.toml: map.file = 'x.map' (...)"``);
+            ``""`` for a fixed overhead of the run that no input sets (counted,
+            never named as the cause).
         transient: freed again before the next part (only the largest transient
             counts toward the peak).
     """
@@ -141,8 +143,9 @@ def check(needs: Iterable[Need], budget: int | None) -> int:
         return peak
     by_cause: dict[str, int] = {}
     for n in needs:
-        by_cause[n.cause] = by_cause.get(n.cause, 0) + n.bytes
-    cause = max(by_cause, key=by_cause.get)
+        if n.cause:  # "": a fixed overhead, no input to name
+            by_cause[n.cause] = by_cause.get(n.cause, 0) + n.bytes
+    cause = max(by_cause, key=by_cause.get) if by_cause else "the run"
     parts = sorted(needs, key=lambda n: -n.bytes)[:3]
     detail = ", ".join(f"{n.what} {format_size(n.bytes)}" for n in parts)
     raise MemoryBudgetError(

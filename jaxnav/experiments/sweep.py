@@ -447,9 +447,7 @@ def memory_needs(study, cases=None, chunk=None, n_devices=1) -> list[memory.Need
         if rows * cols > biggest_cells:
             biggest, biggest_cells = cause, rows * cols
     where = f"{study.source}: "
-    needs.append(
-        memory.Need("sweep runtime", SWEEP_RUNTIME, f"{where}the sweep itself")
-    )
+    needs.append(memory.Need("sweep runtime", SWEEP_RUNTIME, ""))  # no input sets it
     needs.append(
         memory.Need(
             "mission rows",
@@ -493,12 +491,14 @@ def fit_chunk(study, cases=None, budget=None, n_devices: int = 1) -> int:
 
     if budget is None or peak(top) <= budget:
         return top
-    try:
-        memory.check(memory_needs(study, cases, 1, n_devices), budget)
-    except memory.MemoryBudgetError as err:
-        raise memory.MemoryBudgetError(
-            f"{err}; not even one mission per chunk fits"
-        ) from None
+    if peak(1) > budget:  # the run as the study sets it, named by its largest input
+        try:
+            memory.check(memory_needs(study, cases, top, n_devices), budget)
+        except memory.MemoryBudgetError as err:
+            raise memory.MemoryBudgetError(
+                f"{err}; not even one mission per chunk fits (about "
+                f"{memory.format_size(peak(1))})"
+            ) from None
     lo, hi = 1, top  # peak(lo) fits, peak(hi) does not
     while hi - lo > 1:
         mid = (lo + hi) // 2

@@ -158,14 +158,21 @@ def test_the_memory_budget_sizes_the_chunk_and_bounds_the_peak(tmp_path):
     assert per_mission > 0
     budget = memory.peak_bytes(sweep.memory_needs(st, chunk=3)) + per_mission // 2
     assert sweep.fit_chunk(st, budget=budget) == 3  # fewer than the 6 missions
-    run = _sweep(tmp_path, "out", 1, "--memory-budget", str(budget))
-    with run.stdout:
-        out = run.stdout.read()
-    _, status, usage = os.wait4(run.pid, 0)  # this child's own peak RSS
-    run.returncode = os.waitstatus_to_exitcode(status)
-    assert run.returncode == 0, out
-    assert "6 missions in 2 chunks" in out and "chunk: 3 missions" in out
-    assert usage.ru_maxrss * 1024 <= budget  # ru_maxrss: KiB on Linux
+    # the child's own peak RSS: VmHWM of its image after exec (its ru_maxrss
+    # would start at this test process's peak, which the kernel carries over exec)
+    code = (
+        "import sys; from jaxnav.cli import main; rc = main(sys.argv[1:]); "
+        "print([l for l in open('/proc/self/status') if l.startswith('VmHWM')][0]); "
+        "sys.exit(rc)"
+    )
+    argv = ["sweep", "s.toml", "--out", "out", "--no-progress", "--memory-budget",
+            str(budget)]  # fmt: skip
+    run = subprocess.run([sys.executable, "-c", code, *argv], cwd=tmp_path, env=_env(1),
+                         capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "6 missions in 2 chunks" in run.stdout and "chunk: 3 missions" in run.stdout
+    peak_kib = int(re.search(r"VmHWM:\s+(\d+) kB", run.stdout).group(1))
+    assert peak_kib * 1024 <= budget
 
 
 def test_a_run_that_cannot_fit_one_mission_is_refused_before_it_starts(tmp_path):
