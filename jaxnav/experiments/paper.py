@@ -143,9 +143,12 @@ def figure_runs(out: Path, cfg: MissionConfig, progress: bool) -> dict:
         "improved DWA with the planning aids",
     ]
     plot_mission.plot_missions(
-        sc8.grid, [r8t, r8i, r8a], labels, out / "fig8.png",
+        sc8.grid,
+        [r8t, r8i, r8a],
+        labels,
+        out / "fig8.png",
         "Fig. 8: a wide obstacle group",
-    )  # fmt: skip
+    )
     results["fig8_traditional"], results["fig8_improved"] = r8t.to_json(), r8i.to_json()
     results["fig8_improved_aids"] = r8a.to_json()
     steps.update(1)

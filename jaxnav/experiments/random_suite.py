@@ -319,7 +319,7 @@ def random_study(
                         cfg,
                         route=plan.route,
                         aids=planner.aids(),
-                    )  # fmt: skip
+                    )
                 )
                 cmaps.append(cm)
                 grids.append(grid)
@@ -344,8 +344,13 @@ def random_study(
         outcomes = metric_rows(met, _MISSION_FIELDS)
         by_seed = {case[0]: case for case in cases}
         for k, (info, m) in enumerate(zip(meta, outcomes, strict=True)):
-            row = {**info, **m, "hit": "", "robot_at_rest": "",
-                   "disc_age_s": float("nan")}  # fmt: skip
+            row = {
+                **info,
+                **m,
+                "hit": "",
+                "robot_at_rest": "",
+                "disc_age_s": float("nan"),
+            }
             if row["reason"] == "collision":
                 _, grid, _, _, obs, _, _ = by_seed[info["seed"]]
                 st = int(met.steps[k])

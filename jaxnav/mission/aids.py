@@ -101,9 +101,7 @@ def route_target(pos, idx, route: Route, cmap, need, xy, radius, on, lookahead):
     within = route.s[j] - route.s[idx] <= lookahead
     here = lookup_clearance(cmap, pos)
     need = jnp.minimum(need, here - 0.02)
-    clear = jnp.stack(
-        [segment_clear(cmap, pos, p, need, xy, radius, on) for p in pts]
-    )
+    clear = jnp.stack([segment_clear(cmap, pos, p, need, xy, radius, on) for p in pts])
     away = jnp.sum((pts - pos[None]) ** 2, axis=1) >= _MIN_AHEAD**2
     ok = within & clear & away
     k = jnp.where(ok, jnp.arange(N_AHEAD), -1).max()  # the farthest ok point

@@ -271,8 +271,12 @@ def _mode(c: MissionCarry, aids, info, err, stalled, wait, evading, robot, dt):
 def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg):
     dt = cfg.dwa.dt
     obs, prm, robot, keys, aids = (
-        spec.obstacles, spec.params, spec.robot, spec.keys, spec.aids
-    )  # fmt: skip
+        spec.obstacles,
+        spec.params,
+        spec.robot,
+        spec.keys,
+        spec.aids,
+    )
     need = robot.radius + robot.safety
     t = c.steps.astype(jnp.float32) * dt
     pos = c.state.pose[:2]
@@ -371,9 +375,18 @@ def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg):
     step_length = jnp.sqrt(jnp.sum((new_pos - pos) ** 2))
     win_reversals = jnp.where(progressed, 0, c.win_reversals + reversal)
     failure = _classify(
-        reason, static_gap, dyn_gap, robot, win_reversals, new_pos, route_idx,
-        spec.route, seen, visible, need,
-    )  # fmt: skip
+        reason,
+        static_gap,
+        dyn_gap,
+        robot,
+        win_reversals,
+        new_pos,
+        route_idx,
+        spec.route,
+        seen,
+        visible,
+        need,
+    )
     dtheta = jnp.abs(dynamics.wrap_angle(new.pose[2] - c.state.pose[2]))
     stepped = MissionCarry(
         state=new,
@@ -418,8 +431,19 @@ def trajectory_row(c: MissionCarry):
     return jnp.concatenate([c.state.pose, c.state.vel, mode], axis=-1)
 
 
-def _classify(reason, static_gap, dyn_gap, robot, reversals, pos, route_idx, route,
-              seen, visible, need):  # fmt: skip
+def _classify(
+    reason,
+    static_gap,
+    dyn_gap,
+    robot,
+    reversals,
+    pos,
+    route_idx,
+    route,
+    seen,
+    visible,
+    need,
+):
     """The failure class (:data:`~jaxnav.mission.spec.FAILURES`) of an outcome.
 
     A collision is static or dynamic by the nearer obstacle. A mission stuck with a

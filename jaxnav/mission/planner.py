@@ -100,8 +100,7 @@ class Planner:
             if f.name in choices:
                 if v not in choices[f.name]:
                     raise ValueError(
-                        f"Planner.{f.name} must be one of {choices[f.name]}, "
-                        f"got {v!r}"
+                        f"Planner.{f.name} must be one of {choices[f.name]}, got {v!r}"
                     )
             elif f.type == "bool":
                 if not isinstance(v, bool):
@@ -109,19 +108,26 @@ class Planner:
             elif not isinstance(v, int | float) or isinstance(v, bool) or v != v:
                 raise ValueError(f"Planner.{f.name} must be a number, got {v!r}")
             elif v < 0 or (math.isinf(v) and f.name != "replan_period"):
-                raise ValueError(
-                    f"Planner.{f.name} must be finite and >= 0, got {v!r}"
-                )
+                raise ValueError(f"Planner.{f.name} must be finite and >= 0, got {v!r}")
 
     @classmethod
     def paper(cls, kind: str = "improved", **changes) -> Planner:
         """The paper as written: every aid off, jaxnav 0.1's DWA readings."""
         off = dict(
-            cspace=False, inflation=0.0, guidance="key", rotate=False, backup=False,
-            lookahead_time=0.0, wait=False, evade=False, replan=False,
+            cspace=False,
+            inflation=0.0,
+            guidance="key",
+            rotate=False,
+            backup=False,
+            lookahead_time=0.0,
+            wait=False,
+            evade=False,
+            replan=False,
             normalize="sum",
-            admissibility="horizon", dist_turn=0.0, escape_buffer=False,
-        )  # fmt: skip
+            admissibility="horizon",
+            dist_turn=0.0,
+            escape_buffer=False,
+        )
         return cls(kind=kind, **{**off, **changes})
 
     def astar_options(self, robot: RobotParams) -> AStarOptions | None:

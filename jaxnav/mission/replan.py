@@ -51,8 +51,13 @@ class Replanner:
     def for_batch(cls, grids, options, cfg) -> Replanner:
         """A replanner for a batch run with the static ``cfg``
         (:class:`~jaxnav.mission.spec.MissionConfig`)."""
-        return cls(list(grids), list(options), cfg.dwa.dt, cfg.max_key_nodes,
-                   cfg.max_route_points)  # fmt: skip
+        return cls(
+            list(grids),
+            list(options),
+            cfg.dwa.dt,
+            cfg.max_key_nodes,
+            cfg.max_route_points,
+        )
 
     def __call__(self, carry, specs):
         """Serve the requests in ``carry`` (writable NumPy pytrees with a leading

@@ -210,8 +210,15 @@ def make_params(
     temperature=0.3,
 ) -> MissionParams:
     """:class:`MissionParams` as float32 NumPy scalars (infinities become NEVER)."""
-    vals = (switch_radius, goal_tolerance, sensor_range, max_time, stuck_time,
-            stuck_progress, temperature)  # fmt: skip
+    vals = (
+        switch_radius,
+        goal_tolerance,
+        sensor_range,
+        max_time,
+        stuck_time,
+        stuck_progress,
+        temperature,
+    )
     return MissionParams(*(np.float32(min(float(v), NEVER)) for v in vals))
 
 
@@ -256,8 +263,9 @@ def make_aids(
 
 def paper_aids() -> Aids:
     """Every aid off: the paper's closed loop as written."""
-    return make_aids("key", rotate=False, backup=False, wait=False, evade=False,
-                     replan=False)  # fmt: skip
+    return make_aids(
+        "key", rotate=False, backup=False, wait=False, evade=False, replan=False
+    )
 
 
 def make_route(xy, max_points: int, spacing: float = 0.25) -> Route:
@@ -278,8 +286,9 @@ def make_route(xy, max_points: int, spacing: float = 0.25) -> Route:
     )
 
 
-def make_spec(start, goal, targets, obstacles, robot, params, cfg, route=None,
-              aids=None) -> MissionSpec:  # fmt: skip
+def make_spec(
+    start, goal, targets, obstacles, robot, params, cfg, route=None, aids=None
+) -> MissionSpec:
     """A :class:`MissionSpec` from plain values (NumPy leaves).
 
     Args:
