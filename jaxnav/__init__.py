@@ -47,6 +47,8 @@ _EXPORTS: dict[str, str] = {
     "write_movingai_map": "maps.formats",
     "write_npy": "maps.formats",
     "read_ros_map": "maps.ros",
+    "load_barn": "maps.barn",
+    "barn_grid": "maps.barn",
     "random_map": "maps.random",
     "make_clearance_map": "maps.clearance",
     "stack_clearance_maps": "maps.clearance",
@@ -62,6 +64,8 @@ _EXPORTS: dict[str, str] = {
     "PLANNER_KINDS": "planning.route",
     "planner_options": "planning.route",
     "global_plan": "planning.route",
+    "GlobalPlan": "planning.route",
+    "Inflation": "planning.costmap",
     "read_scen": "planning.scen",
     "ScenProblem": "planning.scen",
     # types and presets
@@ -83,6 +87,9 @@ _EXPORTS: dict[str, str] = {
     "lookup_clearance": "control.clearance",
     # missions
     "REASONS": "mission.spec",
+    "FAILURES": "mission.spec",
+    "Planner": "mission.planner",
+    "Replanner": "mission.replan",
     "MissionConfig": "mission.spec",
     "MissionSpec": "mission.spec",
     "make_spec": "mission.spec",
