@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.ticker import FuncFormatter, NullFormatter
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from jaxnav.atomic import atomic_path
 
@@ -33,9 +33,8 @@ WEIGHT_LABELS = {
 
 
 def save(fig: Figure, path) -> Path:
-    """Write ``fig`` as a PNG (atomically)."""
+    """Write ``fig`` as a PNG (atomically; its layout is constrained)."""
     path = Path(path)
-    fig.tight_layout()
     try:
         with atomic_path(path) as tmp:
             fig.savefig(tmp, dpi=120)
@@ -45,7 +44,7 @@ def save(fig: Figure, path) -> Path:
 
 
 def _figure(width: float, height: float) -> Figure:
-    fig = Figure(figsize=(width, height))
+    fig = Figure(figsize=(width, height), layout="constrained")  # room for suptitles
     FigureCanvasAgg(fig)
     return fig
 
@@ -178,6 +177,7 @@ def plot_astar_tradeoff(summary, path=None) -> Figure:
         front = g[g["pareto"]].sort_values("expanded_ratio")
         ax.plot(front["expanded_ratio"], front["length_ratio"], "k-", lw=0.8)
         ax.set_xscale("log")
+        ax.xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
         ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
         ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_title(family, fontsize=9)
