@@ -126,7 +126,9 @@ _SCAN_CHUNK = 100  # scan steps per compiled call (replanning between them)
 # steps (2-core CPU, JAX 0.10.2) was 704 / 781 / 824 / 1,258 MiB at chunks of 16 /
 # 64 / 256 / 1,024 against memory_needs' 655 / 685 / 805 / 1,285 MiB without it:
 # the per-mission slope holds (0.57 measured, 0.63 MiB modelled), the offset not.
-SWEEP_RUNTIME = 128 * memory.MiB
+# The offset varies by machine: a 6-mission sweep peaked at 707 MiB here and at
+# 818 MiB on the CI machine, so it is set with room above both.
+SWEEP_RUNTIME = 256 * memory.MiB
 _BARN_SWITCH = 0.5  # [m] key-node switch radius on BARN's 0.15 m cells
 
 

@@ -96,9 +96,10 @@ def plot_main_effects(effects, metric_label: str = "success rate", path=None):
     weights = list(dict.fromkeys(effects["weight"])) if len(effects) else []
     fig = _figure(3.2 * max(len(weights), 1), 3.4)
     if not weights:
-        ax = fig.add_subplot()
-        ax.text(0.5, 0.5, "no weight takes two values", ha="center", va="center")
-        ax.set_axis_off()
+        # a figure text: the constrained layout leaves it alone
+        fig.text(0.5, 0.5, "nothing to show: no weight takes two values,\nor no "
+                 "mission counts (a mean over successes,\nand none succeeded)",
+                 ha="center", va="center")  # fmt: skip
     for i, w in enumerate(weights):
         ax = fig.add_subplot(1, len(weights), i + 1)
         g = effects[effects["weight"] == w]

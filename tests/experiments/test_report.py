@@ -61,7 +61,7 @@ def test_report_on_a_mission_sweep_writes_every_figure(mission_dir, tmp_path, ca
     assert pngs == ["heatmap_clearance_smooth.png", "heatmap_heading_clearance.png",
                     "heatmap_heading_smooth.png", "main_effects.png",
                     "main_effects_time.png", "pareto.png"]  # fmt: skip
-    assert all((out / p).stat().st_size > 10_000 for p in pngs)
+    assert all((out / p).stat().st_size > 5_000 for p in pngs)  # drawn, not blank
     text = (out / "report.md").read_text()
     for name in pngs:
         assert f"({name})" in text

@@ -223,7 +223,16 @@ def test_line_of_sight_with_a_margin_keeps_it_on_every_shortcut():
     for a, b in zip(keys[:-1], keys[1:], strict=True):
         idx_a = int(np.flatnonzero((res.cells == a).all(axis=1))[0])
         idx_b = int(np.flatnonzero((res.cells == b).all(axis=1))[0])
-        if idx_b > idx_a + 1:  # a shortcut keeps the margin (brute force)
+        if idx_b > idx_a + 1:  # a shortcut keeps the margin (brute force) ...
             pa, pb = a[::-1] + 0.5, b[::-1] + 0.5
             t = np.linspace(0.0, 1.0, 2001)[:, None]
-            assert point_to_squares(occ, pa + t * (pb - pa)).min() >= 0.6 - 1e-3
+            # ... or, where the route itself runs inside the inflated zone (it plans
+            # out of a start that lies there), the route's own clearance
+            own = min(
+                point_to_squares(occ, c0 + t * (c1 - c0)).min()
+                for c0, c1 in zip(res.cells[idx_a:idx_b, ::-1] + 0.5,
+                                  res.cells[idx_a + 1 : idx_b + 1, ::-1] + 0.5,
+                                  strict=True)
+            )  # fmt: skip
+            got = point_to_squares(occ, pa + t * (pb - pa)).min()
+            assert got >= min(0.6, own) - 1e-3
