@@ -108,6 +108,11 @@ _EXPORTS: dict[str, str] = {
     "Surrogate": "tune.surrogate",
     "TuneConfig": "tune.surrogate",
     "fit": "tune.optimize",
+    "LossWeights": "tune.closed_loop",
+    "loop_loss": "tune.closed_loop",
+    "TuneSettings": "tune.search",
+    "load_tune_study": "experiments.tuning",
+    "run_tune": "experiments.tuning",
     # scenario and study files, sweeps, the random suite
     "load_scenario": "experiments.scenario",
     "parse_scenario": "experiments.scenario",

@@ -27,7 +27,7 @@ from jaxnav import presets
 from jaxnav.experiments import records
 from jaxnav.experiments.tuning import load_tune_study, suite_groups
 from jaxnav.tune.closed_loop import TERMS, loop_loss
-from jaxnav.tune.evaluate import TIME_BONUS, hard_eval
+from jaxnav.tune.evaluation import TIME_BONUS, hard_eval
 from jaxnav.tune.search import normalized
 from jaxnav.types import Weights
 
@@ -44,7 +44,7 @@ COMBOS = {
 
 
 def objective_pair(o, i) -> float:
-    """The hard objective of one mission (:func:`jaxnav.tune.evaluate.objective`)."""
+    """The hard objective of one mission (:func:`jaxnav.tune.evaluation.objective`)."""
     return float(o.success[i] * (1.0 - TIME_BONUS * o.time_s[i] / o.max_time[i]))
 
 

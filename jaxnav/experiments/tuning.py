@@ -446,14 +446,22 @@ class _Evals:
                     row = json.loads(line)
                 except ValueError:  # a line cut by a kill
                     continue
-                self.seen[self._key(row["weights"])] = row
+                w = row.get("weights")
+                if isinstance(w, dict):  # Weights fields by name
+                    w = [
+                        w.get(f) for f in ("heading", "velocity", "clearance", "smooth")
+                    ]
+                if not isinstance(w, list) or len(w) != 4:
+                    continue
+                row["weights"] = w
+                self.seen[self._key(w)] = row
 
     @staticmethod
     def _key(w):
         return tuple(float(np.float32(x)) for x in w)
 
     def __call__(self, weights) -> list:
-        from jaxnav.tune.evaluate import hard_eval, summarize
+        from jaxnav.tune.evaluation import hard_eval, summarize
 
         weights = np.asarray(weights, np.float64)
         todo = [w for w in weights if self._key(w) not in self.seen]
@@ -462,7 +470,7 @@ class _Evals:
             new = [summarize(o) for o in hard_eval(self.groups, todo)]
             with open(self.path, "a", encoding="utf-8") as fh:
                 for w, s in zip(todo, new, strict=True):
-                    row = {"weights": [float(x) for x in w], **s}
+                    row = {**s, "weights": [float(x) for x in w]}
                     self.seen[self._key(w)] = row
                     fh.write(records.dumps(row) + "\n")
                 fh.flush()
@@ -518,7 +526,7 @@ def run_tune(
     from tqdm import tqdm
 
     from jaxnav.tune import baselines as bl
-    from jaxnav.tune.evaluate import hard_eval, summarize
+    from jaxnav.tune.evaluation import hard_eval, summarize
     from jaxnav.tune.search import (
         candidates,
         init_state,

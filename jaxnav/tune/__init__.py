@@ -1,12 +1,19 @@
-"""Gradient tuning of the DWA weights (JAX + optax).
+"""Tuning the DWA weights (JAX + optax).
 
-:mod:`~jaxnav.tune.surrogate`: the soft DWA command and the loss of one episode;
-:mod:`~jaxnav.tune.optimize`: the softplus parametrisation, the optax update and
-:func:`~jaxnav.tune.optimize.fit`. The batch over episodes is
-:func:`jaxnav.batch.map_episodes`.
+* :mod:`~jaxnav.tune.closed_loop`: the loss of the closed loop itself (the mission
+  scan with the soft DWA selection, replanning between chunks) and its gradient.
+* :mod:`~jaxnav.tune.search`: the multi-start gradient search (temperature
+  annealing, positive weights, any optax optimiser, resumable state).
+* :mod:`~jaxnav.tune.evaluation`: judging weight settings with the hard DWA.
+* :mod:`~jaxnav.tune.baselines`: grid, random search, CMA-ES and Optuna's TPE at the
+  same budget of robot-steps.
+* :mod:`~jaxnav.tune.surrogate`, :mod:`~jaxnav.tune.optimize`: the 0.1 surrogate (a
+  short soft rollout toward the goal on a static map) and its fit, kept for
+  comparison; the closed-loop loss supersedes it.
 
-The names of the 0.1 module ``jaxnav.tune`` stay reachable here, deprecated, for one
-release (CHANGELOG.md).
+The runner behind ``jaxnav tune`` is :mod:`jaxnav.experiments.tuning`. The names of
+the 0.1 module ``jaxnav.tune`` stay reachable here, deprecated, for one release
+(CHANGELOG.md).
 """
 
 from jaxnav._compat import moved_names

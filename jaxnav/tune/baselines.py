@@ -3,8 +3,8 @@ CMA-ES (the ``cma`` package) and Optuna's TPE.
 
 Every method proposes weight settings in the box ``[low, high]^4`` (log-uniform:
 the DWA's choice depends on the weights' ratios only), scores each with ``score``
-(:func:`jaxnav.tune.evaluate.hard_eval` on the training suite and
-:func:`~jaxnav.tune.evaluate.objective`, batched: a population is one flat batch of
+(:func:`jaxnav.tune.evaluation.hard_eval` on the training suite and
+:func:`~jaxnav.tune.evaluation.objective`, batched: a population is one flat batch of
 candidates x missions) and stops before the robot-steps it has spent would pass
 ``budget``. A candidate's cost is known only once it has run, so each method
 estimates it from ``cost_hint`` (robot-steps of one candidate on the suite) and

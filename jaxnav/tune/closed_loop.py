@@ -33,6 +33,12 @@ by zero or returns ``inf``, and only the robot state carries gradient from one s
 to the next (the loop's counters and metrics are held constant, so a robot at rest,
 whose step length has an infinite derivative, adds no NaN).
 
+Exploding gradients: a closed loop can amplify the state's cotangent from step to
+step; at each chunk boundary a mission's state cotangent is bounded to a norm of
+:data:`STATE_BOUND` (``LoopLoss.clipped`` counts where it was), and a chunk whose
+gradient is not finite even so adds none, nor do the chunks before it
+(``LoopLoss.dropped``).
+
 Memory: each step is rematerialised (``jax.checkpoint``); the forward pass keeps
 one carry per chunk on the host, and the backward pass recomputes one chunk at a
 time from it, so memory grows with ``B x CHUNK`` carries and one step's
@@ -77,6 +83,7 @@ CHUNK = 50  # scan steps per compiled call (replanning happens between them)
 # pass, and the backward pass that recomputes each chunk and runs its reverse
 GRAD_COST = 3
 TERMS = ("arrival", "time", "final", "collision", "jerk")
+STATE_BOUND = 1e3  # bound of a mission's state cotangent at a chunk boundary
 _FAR = 1e6
 
 
@@ -162,6 +169,8 @@ class LoopLoss(NamedTuple):
     key_idx: np.ndarray  # int[B] the key node reached
     n_braking: np.ndarray  # int[B] steps with no admissible sample
     discs_on: np.ndarray  # int[B] dynamic discs that became active
+    clipped: np.ndarray  # int[B] chunk boundaries where the state cotangent was bound
+    dropped: np.ndarray  # bool[B] a chunk's gradient was not finite (left out)
 
 
 def _safe_norm(d, axis=-1):
@@ -410,6 +419,8 @@ def loop_loss(
         dt=cfg.dwa.dt,
     )
     g = None
+    clipped = np.zeros(n, np.int64)
+    dropped = np.zeros(n, bool)
     if grad:
         g = jax.tree.map(jnp.zeros_like, weights)
         for c_in, sp in reversed(saved):
@@ -425,7 +436,9 @@ def loop_loss(
                 n_steps=chunk,
                 remat=remat,
             )
-            g = jax.tree.map(jnp.add, g, g_w)
+            g_state, g, hit, bad = _bound(g_state, g, g_w)
+            clipped = clipped + np.asarray(hit)
+            dropped = dropped | np.asarray(bad)
         g = Weights(*(np.asarray(x) for x in g))
     met = loop.metrics(carry, cfg)
     return LoopLoss(
@@ -438,7 +451,28 @@ def loop_loss(
         key_idx=np.asarray(met.key_idx),
         n_braking=np.asarray(met.n_braking),
         discs_on=np.asarray(np.sum(np.asarray(carry.obs_on), axis=-1)),
+        clipped=clipped,
+        dropped=dropped,
     )
+
+
+@jax.jit
+def _bound(g_state, g, g_w):
+    """Add a chunk's weight gradient ``g_w`` to ``g`` and bound each mission's state
+    cotangent to a norm of :data:`STATE_BOUND` (a closed loop can amplify it from
+    chunk to chunk, up to overflow); where either is not finite, the chunk adds
+    nothing and the earlier chunks get no cotangent. Returns ``(g_state, g,
+    bound bool[B], dropped bool[B])``."""
+    flat = jnp.concatenate([g_state.pose, g_state.vel], axis=-1)
+    w = jnp.stack(list(g_w), -1)
+    ok = jnp.all(jnp.isfinite(flat), axis=-1) & jnp.all(jnp.isfinite(w), axis=-1)
+    norm = jnp.sqrt(jnp.sum(jnp.where(ok[:, None], flat, 0.0) ** 2, axis=-1))
+    factor = jnp.where(ok, jnp.minimum(1.0, STATE_BOUND / jnp.maximum(norm, 1e-30)), 0)
+    g_state = jax.tree.map(
+        lambda a: jnp.where(ok[:, None], a, 0.0) * factor[:, None], g_state
+    )
+    g = jax.tree.map(lambda a, b: a + jnp.where(ok, b, 0.0), g, g_w)
+    return g_state, g, ok & (factor < 1.0), ~ok
 
 
 def robot_steps(steps, grad: bool) -> int:

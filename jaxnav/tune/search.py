@@ -362,7 +362,7 @@ def training_objective(groups, settings: TuneSettings):
         idx = minibatch(settings, step, sizes)
         s, k = len(w), len(idx)
         loss, grad = np.zeros(s), np.zeros((s, 4))
-        spent, ok = 0, 0
+        spent, ok, clipped, dropped = 0, 0, 0, 0
         for gi, g in enumerate(groups):
             local = idx[(idx >= offsets[gi]) & (idx < offsets[gi + 1])] - offsets[gi]
             if not len(local):
@@ -377,6 +377,9 @@ def training_objective(groups, settings: TuneSettings):
             grad += gw.sum(axis=1)
             spent += robot_steps(res.steps, grad=True)
             ok += int(res.success.sum())
-        return loss, grad, spent, {"soft_success": ok / (s * k)}
+            clipped += int((res.clipped > 0).sum())
+            dropped += int(res.dropped.sum())
+        info = {"soft_success": ok / (s * k), "clipped": clipped, "dropped": dropped}
+        return loss, grad, spent, info
 
     return objective

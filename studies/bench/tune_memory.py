@@ -28,7 +28,7 @@ from jaxnav.experiments.tuning import BarnSuite, Suite, suite_groups
 from jaxnav.tune.closed_loop import LossWeights, loop_loss
 from jaxnav.types import Weights
 n, steps = int(sys.argv[1]), int(sys.argv[2])
-remat, path = sys.argv[3] == "1", sys.argv[4]
+remat, path, chunk = sys.argv[3] == "1", sys.argv[4], int(sys.argv[5])
 (g,) = suite_groups(Suite((), (), None, BarnSuite(path, tuple(range(n)))))
 p = g.specs.params
 g = replace(g, cfg=replace(g.cfg, max_steps=steps), specs=g.specs._replace(
@@ -37,12 +37,12 @@ g = replace(g, cfg=replace(g.cfg, max_steps=steps), specs=g.specs._replace(
                       max_time=np.full(n, 1e9, np.float32))))
 w = Weights(*np.tile(np.float32([0.4, 0.1, 0.5, 0.2]), (n, 1)).T)
 t0 = time.perf_counter()
-r = loop_loss(g, w, LossWeights.default(), 0.3, remat=remat)
+r = loop_loss(g, w, LossWeights.default(), 0.3, remat=remat, chunk=chunk)
 wall = time.perf_counter() - t0
 finite = all(np.all(np.isfinite(x)) for x in r.grad)
 rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 print(json.dumps({"missions": n, "steps": int(r.steps.max()),
-                  "min_steps": int(r.steps.min()), "remat": remat,
+                  "min_steps": int(r.steps.min()), "remat": remat, "chunk": chunk,
                   "peak_rss_mb": round(rss), "wall_s": round(wall, 1),
                   "finite": bool(finite)}))
 """
@@ -57,7 +57,7 @@ def main(argv=None) -> list:
     parser.add_argument("--json", metavar="FILE")
     args = parser.parse_args(argv)
     rows = []
-    for remat in (1, 0):
+    for remat, chunk in ((1, 50), (0, 50), (1, args.steps), (0, args.steps)):
         out = subprocess.run(
             [
                 sys.executable,
@@ -67,6 +67,7 @@ def main(argv=None) -> list:
                 str(args.steps),
                 str(remat),
                 args.barn,
+                str(chunk),
             ],
             capture_output=True,
             text=True,

@@ -12,6 +12,7 @@ import pytest
 
 from jaxnav.tune import closed_loop
 from jaxnav.tune.closed_loop import LossWeights, loop_loss
+from jaxnav.types import State, Weights
 from tests.tune.cases import LOOP_CFG, PAPER_W, as_dtype, room_group, weights_rows
 
 
@@ -126,3 +127,24 @@ def test_robot_steps_count_the_missions_steps_and_the_gradient_three_times():
         g, weights_rows(PAPER_W, g.n), LossWeights.every_term(), 0.3, grad=False
     )
     assert np.all(res.steps <= LOOP_CFG.max_steps) and np.all(res.steps > 0)
+
+
+def test_a_chunk_boundary_bounds_the_state_cotangent_and_drops_what_is_not_finite():
+    pose = np.float32([[3e3, 0, 4e3], [0.3, 0.0, 0.4], [np.nan, 0, 0]])
+    g_state = State(pose, np.zeros((3, 2), np.float32))
+    zero = Weights(*np.zeros((4, 3), np.float32))
+    g_w = Weights(*np.float32([[1, 2, 3], [1, 2, 3], [1, 2, 3], [1, 2, np.inf]]))
+    s, g, hit, bad = closed_loop._bound(g_state, zero, g_w)
+    norms = np.linalg.norm(np.concatenate([s.pose, s.vel], axis=-1), axis=-1)
+    # the first is scaled down to the bound, the direction kept; the second is left
+    np.testing.assert_allclose(norms[:2], [closed_loop.STATE_BOUND, 0.5], rtol=1e-6)
+    np.testing.assert_allclose(s.pose[0] / norms[0], [0.6, 0.0, 0.8], rtol=1e-6)
+    # the third (a NaN cotangent, an infinite weight gradient) adds nothing
+    assert norms[2] == 0.0 and hit.tolist() == [True, False, False]
+    assert bad.tolist() == [False, False, True]
+    np.testing.assert_array_equal(np.stack(g)[:, 2], 0.0)
+    np.testing.assert_array_equal(np.stack(g)[:, :2], np.stack(g_w)[:, :2])
+    # a normal mission: nothing bound, nothing dropped
+    res = loop_loss(room_group(), weights_rows(PAPER_W, room_group().n),
+                    LossWeights.default(), 0.3)  # fmt: skip
+    assert not res.dropped.any() and np.all(np.isfinite(np.stack(res.grad)))
