@@ -506,12 +506,12 @@ def _tuned_toml(w, source: str) -> str:
         "[weights]",
     ]
     names = ("heading", "velocity", "clearance", "smooth")
-    return (
-        "\n".join(
-            lines + [f"{n} = {float(x):.6g}" for n, x in zip(names, w, strict=True)]
-        )
-        + "\n"
-    )
+    # the shortest decimal that reads back as the same float32 (the weights' type)
+    values = [
+        np.format_float_positional(np.float32(x), unique=True, trim="0") for x in w
+    ]
+    rows = [f"{n} = {v}" for n, v in zip(names, values, strict=True)]
+    return "\n".join(lines + rows) + "\n"
 
 
 def run_tune(
@@ -673,8 +673,9 @@ def run_tune(
             "budget_definition": "mission steps until each mission ended; gradient "
             "evaluations count their forward steps 3x",
         }
-        records.write_text(out / "report.json", records.dumps(report, indent=2))
-        return report
+        text = records.dumps(report, indent=2)
+        records.write_text(out / "report.json", text)
+        return json.loads(text)  # what the file holds: lists, not arrays
 
 
 def _write_curves(out: Path, state, settings) -> None:
