@@ -129,7 +129,6 @@ _SCAN_CHUNK = 100  # scan steps per compiled call (replanning between them)
 # The offset varies by machine: a 6-mission sweep peaked at 707 MiB here and at
 # 818 MiB on the CI machine, so it is set with room above both.
 SWEEP_RUNTIME = 256 * memory.MiB
-_BARN_SWITCH = 0.5  # [m] key-node switch radius on BARN's 0.15 m cells
 
 
 @dataclass(frozen=True)
@@ -209,7 +208,7 @@ def _cases(study) -> list[_Case]:
         data = barn.load_barn(b.data)
         robot = JACKAL_ROBOT._replace(radius=b.radius, safety=b.safety)
         params = make_params(
-            switch_radius=_BARN_SWITCH,
+            switch_radius=barn.SWITCH_RADIUS,
             goal_tolerance=barn.GOAL_RADIUS,
             max_time=barn.TIME_LIMIT,
         )

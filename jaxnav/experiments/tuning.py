@@ -5,9 +5,9 @@ the hard DWA on a hold-out suite.
 A tuning study is a study file (:mod:`jaxnav.experiments.study`) whose ``[suite]``
 is the training suite, plus::
 
-    [suite.barn]          # BARN worlds (jaxnav.maps.barn; jackal robot), also in
-    path = "../../shared/data/barn"   # [holdout]; relative to the study file
-    worlds = [1, 13, 25]  # or range = [start, stop, step]
+    [suite.barn]          # BARN worlds, as in study files (jaxnav.experiments.study)
+    data = "../../shared/data/barn"   # relative to the study file
+    worlds = "1:300:12"   # start:stop[:step], or a list of world numbers
 
     [holdout]             # the same keys as [suite]: scenarios never trained on
     scenarios = []
@@ -15,7 +15,8 @@ is the training suite, plus::
     n = 100
     seed = 5000
     [holdout.barn]
-    range = [0, 300, 3]
+    data = "../../shared/data/barn"
+    worlds = "0:300:3"
 
     [tune]
     planner = "aids"      # the random and BARN missions' planner: "aids"
@@ -78,11 +79,10 @@ import numpy as np
 
 from jaxnav import presets
 from jaxnav.experiments import records
-from jaxnav.experiments.config import ScenarioError, Validator, read_toml
-from jaxnav.experiments.study import parse_study
+from jaxnav.experiments.config import Validator, read_toml
+from jaxnav.experiments.study import BarnSuite, parse_suite
 
 __all__ = [
-    "BarnSuite",
     "Suite",
     "TuneStudy",
     "REPORT_KEYS",
@@ -121,12 +121,6 @@ _LOSS_KEYS = ("arrival", "time", "final", "collision", "jerk", "margin", "softne
 _BASE_KEYS = ("low", "high", "batch", "full_grid")
 
 
-@dataclass(frozen=True)
-class BarnSuite:
-    path: str
-    worlds: tuple[int, ...]
-
-
 @dataclass(frozen=True, eq=False)
 class Suite:
     """A suite of missions: scenario files, seeded random scenarios, BARN worlds."""
@@ -142,7 +136,7 @@ class Suite:
             "random": None if self.random is None else self.random.__dict__.copy(),
             "barn": None
             if self.barn is None
-            else {"path": self.barn.path, "worlds": list(self.barn.worlds)},
+            else {**self.barn.__dict__, "worlds": list(self.barn.worlds)},
         }
 
 
@@ -173,49 +167,9 @@ def load_tune_study(path) -> TuneStudy:
     return parse_tune_study(data, str(path), path.parent, text)
 
 
-def _barn(ctx: Validator, t, where: str, base: Path) -> BarnSuite | None:
-    if t is None:
-        return None
-    ctx.table(t, where, ("path", "worlds", "range"))
-    raw = t.get("path")
-    if not isinstance(raw, str) or not raw:
-        ctx.fail(f"{where}.path", raw, "must be the BARN folder (a path)")
-    folder = base / raw
-    if ("worlds" in t) == ("range" in t):
-        ctx.fail(where, sorted(t), "give exactly one of 'worlds' or 'range'")
-    if "worlds" in t:
-        worlds = t["worlds"]
-        ok = isinstance(worlds, list) and worlds
-        if not ok or not all(
-            isinstance(w, int) and not isinstance(w, bool) for w in worlds
-        ):
-            ctx.fail(f"{where}.worlds", worlds, "must be a list of world numbers")
-    else:
-        r = t["range"]
-        if not (
-            isinstance(r, list)
-            and len(r) == 3
-            and all(isinstance(x, int) and not isinstance(x, bool) for x in r)
-            and r[2] > 0
-        ):
-            ctx.fail(f"{where}.range", r, "must be [start, stop, step], step > 0")
-        worlds = list(range(*r))
-    if any(not 0 <= w < 300 for w in worlds) or len(set(worlds)) != len(worlds):
-        ctx.fail(f"{where}.worlds", worlds, "must be distinct worlds in [0, 300)")
-    return BarnSuite(str(folder), tuple(worlds))
-
-
-def _suite(ctx, table, where, source, base, text) -> Suite:
-    table = dict(table)
-    barn = _barn(ctx, table.pop("barn", None), f"{where}.barn", base)
-    if table:
-        st = parse_study({"suite": table}, source, base, text)
-        scen, refs, rnd = st.scenarios, st.scenario_refs, st.random
-    elif barn is None:
-        raise ScenarioError(f"{source}: [{where}] needs scenarios, random or barn")
-    else:
-        scen, refs, rnd = (), (), None
-    return Suite(scen, refs, rnd, barn)
+def _suite(ctx, table, where, base) -> Suite:
+    scen, refs, rnd, barn_suite = parse_suite(ctx, table, where, base)
+    return Suite(tuple(scen), tuple(refs), rnd, barn_suite)
 
 
 def parse_tune_study(data: dict, source="<dict>", base_dir=None, text="") -> TuneStudy:
@@ -226,10 +180,8 @@ def parse_tune_study(data: dict, source="<dict>", base_dir=None, text="") -> Tun
     ctx = Validator(source)
     ctx.table(data, "", ("suite", "holdout", "tune"))
     base = Path(base_dir) if base_dir is not None else Path(".")
-    train = _suite(ctx, ctx.section(data, "suite", True), "suite", source, base, text)
-    hold = _suite(
-        ctx, ctx.section(data, "holdout", True), "holdout", source, base, text
-    )
+    train = _suite(ctx, ctx.section(data, "suite", True), "suite", base)
+    hold = _suite(ctx, ctx.section(data, "holdout", True), "holdout", base)
     t = ctx.section(data, "tune")
     ctx.table(t, "tune", _TUNE_KEYS)
     planner = t.get("planner", "aids")
@@ -377,18 +329,18 @@ def suite_groups(suite: Suite, planner: str = "aids", progress=None) -> list:
             )
             add(cfg, spec, grid, opts, f"random-{seed}")
     if suite.barn is not None:
-        data = barn.load_barn(suite.barn.path)
-        robot = presets.jackal_robot()
+        data = barn.load_barn(suite.barn.data)
+        robot = presets.jackal_robot()._replace(
+            radius=np.float32(suite.barn.radius), safety=np.float32(suite.barn.safety)
+        )
         dwa = plan.dwa_config(presets.jackal_config())
         cfg = MissionConfig(
             dwa=dwa, max_steps=math.ceil(barn.TIME_LIMIT / dwa.dt), max_key_nodes=64
         )
-        params = make_params(
-            switch_radius=0.5,
-            goal_tolerance=barn.GOAL_RADIUS,
+        params = make_params(  # BARN's protocol, as a sweep runs it
+            switch_radius=barn.SWITCH_RADIUS, goal_tolerance=barn.GOAL_RADIUS,
             max_time=barn.TIME_LIMIT,
-            stuck_time=10.0,
-        )
+        )  # fmt: skip
         opts = plan.astar_options(robot)
         for w in suite.barn.worlds:
             grid = barn.barn_grid(data, w)
@@ -426,7 +378,7 @@ def _digests(suite: Suite) -> dict:
     for ref, sc in zip(suite.scenario_refs, suite.scenarios, strict=True):
         out[ref] = records.array_digest(sc.grid.occupied)
     if suite.barn is not None:
-        f = Path(suite.barn.path) / "grids_extended.npy"
+        f = Path(suite.barn.data) / "grids_extended.npy"
         out["barn"] = records.file_digest(f) if f.is_file() else None
     return out
 

@@ -31,6 +31,7 @@ __all__ = [
     "GOAL",
     "GOAL_RADIUS",
     "TIME_LIMIT",
+    "SWITCH_RADIUS",
     "TEST_WORLDS",
     "ROBOT_RADIUS",
     "ROBOT_SAFETY",
@@ -46,6 +47,7 @@ START = (-2.25, 3.0, math.pi / 2)  # x [m], y [m], yaw [rad]
 GOAL = (-2.25, 13.0)  # start + (0, 10 m)
 GOAL_RADIUS = 1.0  # [m] success: the robot centre within this of the goal
 TIME_LIMIT = 100.0  # [s]
+SWITCH_RADIUS = 0.5  # [m] jaxnav's key-node switch radius on BARN's 0.15 m cells
 TEST_WORLDS = tuple(range(0, 300, 6))  # the 50-world protocol
 ROBOT_RADIUS = 0.2  # [m] the disc of the Jackal (footprint 0.42 x 0.33 m)
 ROBOT_SAFETY = 0.1  # [m] BARN's DWA baseline's footprint padding

@@ -24,7 +24,8 @@ _CHILD = r"""
 import resource, sys, time, json
 from dataclasses import replace
 import numpy as np
-from jaxnav.experiments.tuning import BarnSuite, Suite, suite_groups
+from jaxnav.experiments.study import BarnSuite
+from jaxnav.experiments.tuning import Suite, suite_groups
 from jaxnav.tune.closed_loop import LossWeights, loop_loss
 from jaxnav.types import Weights
 n, steps = int(sys.argv[1]), int(sys.argv[2])

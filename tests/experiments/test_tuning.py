@@ -18,7 +18,9 @@ import pytest
 
 from jaxnav.experiments.config import ScenarioError
 from jaxnav.experiments.tuning import REPORT_KEYS, parse_tune_study, run_tune
-from tests.helpers import ROOM_ROWS
+from tests.helpers import DATA, ROOM_ROWS
+
+TINY = str(DATA / "barn_tiny")  # three worlds in BARN's format
 
 ROOM = """[map]
 rows = {rows}
@@ -72,8 +74,9 @@ def _parse(tmp_path, data):
         ({"tune": {"bogus": 1}}, "tune.bogus"),
         ({"tune": {"loss": {"time": -1.0}}}, "tune.loss.time"),
         ({"tune": {"planner": "none"}}, "tune.planner"),
-        ({"holdout": {"barn": {"path": "x", "range": [0, 10]}}}, "holdout.barn.range"),
-        ({"holdout": {"barn": {"path": "x", "worlds": [400]}}}, "holdout.barn.worlds"),
+        ({"holdout": {"barn": {"data": TINY, "range": [0, 3]}}}, "holdout.barn.range"),
+        ({"holdout": {"barn": {"data": TINY, "worlds": [400]}}}, "holdout.barn.worlds"),
+        ({"holdout": {"barn": {"data": "/nope"}}}, "holdout.barn.data"),
         ({"weights": {}}, "weights"),
     ],
 )
@@ -90,13 +93,13 @@ def test_holdout_takes_the_keys_of_suite(tmp_path):
         "suite": {"random": {"n": 2, "seed": 3}},
         "holdout": {
             "random": {"n": 4, "seed": 9, "density": 0.2},
-            "barn": {"path": "b", "range": [0, 300, 6]},
+            "barn": {"data": TINY, "worlds": "0:3:2"},  # the keys of study files
         },
         "tune": {"optimizer": "sgd", "temperature": 0.3, "loss": {"jerk": 0.0}},
     }
     st = _parse(tmp_path, data)
     assert st.holdout.random.n == 4 and st.holdout.random.density == 0.2
-    assert st.holdout.barn.worlds == tuple(range(0, 300, 6))
+    assert st.holdout.barn.worlds == (0, 2) and st.holdout.barn.data == TINY
     assert st.settings.optimizer == "sgd" and st.settings.temperature == (0.3, 0.3)
     assert float(st.settings.loss.jerk) == 0.0
     with pytest.raises(ScenarioError, match=r"\[holdout\] section is missing"):
