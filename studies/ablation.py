@@ -48,7 +48,7 @@ VARIANTS = {
     "default - wait and evade": {"wait": False, "evade": False},
     "default - replanning": {"replan": False},
     "default - Dist up to a quarter turn": {"dist_turn": 0.0},
-    "default, horizon admissibility": {"admissibility": "horizon"},
+    "default, braking-only admissibility": {"admissibility": "braking"},
     "default - escape the safety buffer": {"escape_buffer": False},
 }  # fmt: skip
 QUICK = ("paper (every aid off)", "paper + Dist up to a quarter turn",

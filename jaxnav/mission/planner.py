@@ -83,7 +83,7 @@ class Planner:
     replan_time: float = 4.0
     replan_period: float = math.inf
     normalize: str = "sum"
-    admissibility: str = "braking"
+    admissibility: str = "horizon"
     dist_turn: float = math.pi / 2
     escape_buffer: bool = True
 
