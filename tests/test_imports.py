@@ -19,7 +19,7 @@ NUMPY_MODULES = sorted(
     [f"{layer}.{p.stem}" for layer in ("maps", "planning")
      for p in (PACKAGE / layer).glob("*.py") if p.stem != "__init__"]
     + ["types", "presets", "atomic", "control.reference", "experiments.config",
-       "experiments.scenario", "experiments.study"]
+       "experiments.scenario", "experiments.study", "experiments.astar_study", "memory"]
 )  # fmt: skip
 
 
