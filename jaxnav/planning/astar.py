@@ -31,6 +31,7 @@ the named planner kinds are in :mod:`jaxnav.planning.route`.
 
 from __future__ import annotations
 
+import functools
 import heapq
 import math
 import time
@@ -250,6 +251,7 @@ def pruned_directions(d_row: int, d_col: int) -> tuple[int, ...]:
     return tuple(k for k in range(8) if mask >> k & 1)
 
 
+@functools.lru_cache(maxsize=16)  # the same few map widths, planned again and again
 def _move_table(cols: int) -> tuple[tuple[tuple[int, float, int, int, int], ...], ...]:
     """For each 8-bit legal-move mask, the tuple of moves
     ``(index offset, cost [cells], direction, d_row, d_col)``."""

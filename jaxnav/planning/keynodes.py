@@ -18,6 +18,9 @@ NumPy only: :func:`pad_key_nodes` returns NumPy arrays in the
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
+
 import numpy as np
 
 from jaxnav.maps.grid import GridMap, clearance_field, make_grid
@@ -103,6 +106,26 @@ class _Blocked:
         return True
 
 
+_CENTRES: OrderedDict = OrderedDict()  # occupancy digest -> clearance [cells]
+_CENTRES_KEPT = 8  # maps: replanning asks again and again for the same one
+
+
+def _centre_clearance(occ: np.ndarray) -> np.ndarray:
+    """Exact clearance [cells] at the cell centres of ``occ`` (float64, read-only),
+    computed once per occupancy (a replanning mission's static map)."""
+    key = (occ.shape, hashlib.blake2b(np.packbits(occ).tobytes()).digest())
+    got = _CENTRES.get(key)
+    if got is None:
+        got = clearance_field(make_grid(occ)).astype(float)
+        got.flags.writeable = False
+        _CENTRES[key] = got
+        if len(_CENTRES) > _CENTRES_KEPT:
+            _CENTRES.popitem(last=False)
+    else:
+        _CENTRES.move_to_end(key)
+    return got
+
+
 class _Squares:
     """The blocked squares of a map that can be nearest to a free point (those with a
     free 4-neighbour) and discs, for exact segment-to-obstacle distances in cell
@@ -119,7 +142,7 @@ class _Squares:
         self.y0 = rc[:, 0].astype(float)  # lower-left corners (x = col, y = row)
         self.x0 = rc[:, 1].astype(float)
         # the sound line-of-sight pre-filter: exact clearance [cells] at the centres
-        self.centre = clearance_field(make_grid(occ)).astype(float)
+        self.centre = _centre_clearance(occ)
         if len(self.discs):
             xc = np.arange(self.cols) + 0.5
             yc = np.arange(self.rows) + 0.5
