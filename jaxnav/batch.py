@@ -71,7 +71,8 @@ __all__ = [
     "padded_size",
 ]
 
-_COMPILER_OPTIONS = dwa.COMPILER_OPTIONS
+_COMPILER_OPTIONS = dwa.COMPILER_OPTIONS  # the bare DWA step
+_LOOP_OPTIONS = dwa.LOOP_COMPILER_OPTIONS  # the closed loop
 
 # in_axes of (states, targets, obstacles, cmap, weights, robot) for the flat batch
 FLAT_AXES = (0, 0, 0, None, 0, None)
@@ -171,7 +172,7 @@ def _mission_one(spec, cmap, weights, cfg):
 @functools.partial(
     jax.jit,
     static_argnames=("cfg", "per_robot_map"),
-    compiler_options=_COMPILER_OPTIONS,
+    compiler_options=_LOOP_OPTIONS,
 )
 def simulate_missions(specs, cmap, weights, cfg, per_robot_map: bool = False):
     """Whole missions for ``R`` robots (scenarios) under each of ``W`` weight settings.
@@ -198,7 +199,7 @@ def simulate_missions(specs, cmap, weights, cfg, per_robot_map: bool = False):
 
 
 @functools.partial(
-    jax.jit, static_argnames=("per_robot_map",), compiler_options=_COMPILER_OPTIONS
+    jax.jit, static_argnames=("per_robot_map",), compiler_options=_LOOP_OPTIONS
 )
 def _init_flat(specs, cmap, per_robot_map):
     return jax.vmap(loop.init_carry, in_axes=(0, 0 if per_robot_map else None))(
@@ -209,7 +210,7 @@ def _init_flat(specs, cmap, per_robot_map):
 @functools.partial(
     jax.jit,
     static_argnames=("cfg", "n_steps", "per_robot_map"),
-    compiler_options=_COMPILER_OPTIONS,
+    compiler_options=_LOOP_OPTIONS,
 )
 def _advance_flat(carry, specs, cmap, weights, cfg, n_steps, per_robot_map):
     one = functools.partial(loop.advance, cfg=cfg, n_steps=n_steps)
@@ -320,13 +321,13 @@ def _sharded(mesh: Mesh, cfg, n_steps: int, per_robot_map: bool):
         init,
         in_shardings=(shard, map_shard),
         out_shardings=shard,
-        compiler_options=_COMPILER_OPTIONS,
+        compiler_options=_LOOP_OPTIONS,
     )
     advance = jax.jit(
         advance,
         in_shardings=(shard, shard, map_shard, shard),
         out_shardings=(shard, shard),
-        compiler_options=_COMPILER_OPTIONS,
+        compiler_options=_LOOP_OPTIONS,
     )
     return init, advance, shard, map_shard
 

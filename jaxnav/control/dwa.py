@@ -14,6 +14,7 @@ runs the step is compiled with :data:`COMPILER_OPTIONS`.
 from __future__ import annotations
 
 import functools
+import os
 from typing import Any, NamedTuple
 
 import jax
@@ -28,6 +29,8 @@ from jaxnav.types import DWAConfig, Obstacles, RobotParams, State, Weights
 
 __all__ = [
     "COMPILER_OPTIONS",
+    "LOOP_COMPILER_OPTIONS",
+    "EXACT",
     "DWAInfo",
     "sample_controls",
     "clearance_along",
@@ -57,6 +60,15 @@ COMPILER_OPTIONS = {
     "xla_cpu_fast_math_honor_division": True,
     "xla_cpu_fast_math_honor_functions": True,
 }
+# The closed loop's entry points (missions, sweeps, the tuning loss). Fast math lets
+# XLA:CPU order float operations by the batch's shape, so a mission's last bits, and
+# through the closed loop sometimes its outcome, depend on how many missions share a
+# device: on 1,000 random-suite missions, 4 rows differed between 1 and 2 devices,
+# none with it off (at about 25 % of the loop's speed). JAXNAV_EXACT=1, read at
+# import, turns it off for the loop; the bare DWA step keeps it.
+EXACT = os.environ.get("JAXNAV_EXACT", "0") not in ("", "0")
+_EXACT_OPTIONS = {**COMPILER_OPTIONS, "xla_cpu_enable_fast_math": False}
+LOOP_COMPILER_OPTIONS = _EXACT_OPTIONS if EXACT else COMPILER_OPTIONS
 
 
 class DWAInfo(NamedTuple):

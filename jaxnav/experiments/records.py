@@ -55,7 +55,7 @@ __all__ = [
     "folder_lock",
 ]
 
-RESULT_VERSIONS = ("jax", "numpy", "jaxnav")  # whose versions results depend on
+RESULT_VERSIONS = ("jax", "numpy", "jaxnav", "exact_loop")  # what results depend on
 LOCK_NAME = ".jaxnav.lock"  # the lock file of an output folder
 
 
@@ -67,6 +67,8 @@ def versions() -> dict:
     """Versions of the software that produced a result, and the platform."""
     import jax  # here, so that reading records needs no jax
 
+    from jaxnav.control.dwa import EXACT
+
     return {
         "jax": jax.__version__,
         "numpy": np.__version__,
@@ -74,6 +76,7 @@ def versions() -> dict:
         "python": platform.python_version(),
         "platform": platform.platform(),
         "backend": jax.default_backend(),
+        "exact_loop": EXACT,  # JAXNAV_EXACT: the closed loop without fast math
     }
 
 

@@ -538,7 +538,7 @@ def mission(spec: MissionSpec, cmap: ClearanceMap, weights: Weights, cfg):
 
 
 @functools.partial(
-    jax.jit, static_argnames="cfg", compiler_options=dwa.COMPILER_OPTIONS
+    jax.jit, static_argnames="cfg", compiler_options=dwa.LOOP_COMPILER_OPTIONS
 )
 def run_mission(spec: MissionSpec, cmap: ClearanceMap, weights: Weights, cfg):
     """One whole mission, jitted once per ``cfg``: ``(MissionMetrics, f32[S+1, 6])``

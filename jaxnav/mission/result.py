@@ -12,7 +12,7 @@ from typing import Any
 import jax
 import numpy as np
 
-from jaxnav.control.dwa import COMPILER_OPTIONS
+from jaxnav.control.dwa import LOOP_COMPILER_OPTIONS
 from jaxnav.maps.clearance import make_clearance_map
 from jaxnav.mission import loop
 from jaxnav.mission.aids import MODES
@@ -129,7 +129,7 @@ def to_numpy(tree):
 
 
 @functools.partial(
-    jax.jit, static_argnames=("cfg", "n_steps"), compiler_options=COMPILER_OPTIONS
+    jax.jit, static_argnames=("cfg", "n_steps"), compiler_options=LOOP_COMPILER_OPTIONS
 )
 def _advance(carry, spec, cmap, weights, cfg, n_steps):
     return loop.advance(carry, spec, cmap, weights, cfg, n_steps)

@@ -59,7 +59,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxnav.control.clearance import lookup_clearance
-from jaxnav.control.dwa import COMPILER_OPTIONS
+from jaxnav.control.dwa import LOOP_COMPILER_OPTIONS
 from jaxnav.mission import loop
 from jaxnav.mission.spec import MissionConfig, MissionSpec
 from jaxnav.types import ClearanceMap, Weights
@@ -271,7 +271,7 @@ def _vmapped(fn, n_extra):
     return jax.vmap(fn, in_axes=(0, 0, 0, 0) + (None,) * n_extra)
 
 
-@functools.partial(jax.jit, compiler_options=COMPILER_OPTIONS)
+@functools.partial(jax.jit, compiler_options=LOOP_COMPILER_OPTIONS)
 def _init(specs, cmaps):
     carry = jax.vmap(loop.init_carry)(specs, cmaps)
     # the carry in the specs' float type (float64 under x64: the loop's init is
@@ -292,14 +292,14 @@ def _forward_impl(carry, specs, cmaps, weights, lw, cfg, n_steps, remat=True):
 _forward = jax.jit(
     _forward_impl,
     static_argnames=("cfg", "n_steps"),
-    compiler_options=COMPILER_OPTIONS,
+    compiler_options=LOOP_COMPILER_OPTIONS,
 )
 
 
 @functools.partial(
     jax.jit,
     static_argnames=("cfg", "n_steps", "remat"),
-    compiler_options=COMPILER_OPTIONS,
+    compiler_options=LOOP_COMPILER_OPTIONS,
 )
 def _backward(carry, specs, cmaps, weights, lw, g_state, g_sums, cfg, n_steps, remat):
     """Recompute one chunk from its first carry and pull the cotangents of its last
@@ -320,7 +320,7 @@ def _final(carry, specs, cmaps, lw, d0):
 
 
 @functools.partial(
-    jax.jit, static_argnames=("n_steps", "dt"), compiler_options=COMPILER_OPTIONS
+    jax.jit, static_argnames=("n_steps", "dt"), compiler_options=LOOP_COMPILER_OPTIONS
 )
 def _loss_and_cotangents(carry, specs, cmaps, lw, d0, sums, rest, scale, n_steps, dt):
     """Loss per mission and the cotangents of ``sum_b scale_b loss_b`` w.r.t. the

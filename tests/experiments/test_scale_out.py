@@ -187,3 +187,34 @@ def test_a_run_that_cannot_fit_one_mission_is_refused_before_it_starts(tmp_path)
     assert run.returncode == 2 and len(out) == 1, out
     assert out[0].startswith("jaxnav: error: s.toml: ") and "one mission" in out[0]
     assert not (tmp_path / "out").exists()
+
+
+_EXACT_CHILD = """
+import jax, numpy as np, pandas as pd
+from jaxnav.batch import local_mesh
+from jaxnav.experiments import study, sweep
+st = study.parse_study({"study": {"chunk": 1024, "max_steps": 600},
+                        "suite": {"random": {"n": 100, "seed": 0}},
+                        "planners": [{"name": "improved", "kind": "improved"}],
+                        "weights": {"heading": [0.1 * k for k in range(1, 11)]}}, "x")
+cases = sweep._cases(st)
+rows, specs, cmaps, cfgs, options = sweep.missions(st, cases)
+shape = tuple(max(c.field.shape[i] for c in cmaps) for i in (0, 1))
+run = [pd.DataFrame(sweep.run_chunk(rows, specs, cmaps, shape, cfgs[0], len(rows),
+                                    cases, options, local_mesh(jax.devices()[:d])))
+       for d in (1, 2)]
+num = run[0].select_dtypes("number").columns
+same = (run[0][num] == run[1][num]) | (run[0][num].isna() & run[1][num].isna())
+print("differing rows:", int((~same.all(axis=1)).sum()), "of", len(run[0]))
+"""
+
+
+@pytest.mark.slow  # 1,000 missions of 600 steps, twice, without fast math
+def test_the_exact_loop_gives_one_and_two_devices_the_same_rows_bit_for_bit():
+    # with fast math on (the default) 4 of these 1,000 rows differed in their last
+    # bits between 1 and 2 devices (docs: JAXNAV_EXACT)
+    run = subprocess.run([sys.executable, "-c", _EXACT_CHILD], capture_output=True,
+                         text=True, timeout=1200,
+                         env=_env(2, JAXNAV_EXACT="1"))  # fmt: skip
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert "differing rows: 0 of 1000" in run.stdout, run.stdout
