@@ -228,8 +228,15 @@ def _random(ctx: Validator, t) -> RandomMaps:
 
 
 def _barn(ctx: Validator, t, base: Path) -> BarnMaps:
-    where = "astar.barn"
-    ctx.table(t, where, ("data", "worlds"))
+    ctx.table(t, "astar.barn", ("data", "worlds"))
+    path, picked = barn_worlds(ctx, t, "astar.barn", base)
+    return BarnMaps(str(path), picked)
+
+
+def barn_worlds(ctx: Validator, t: dict, where: str, base: Path):
+    """``(folder, worlds)`` of a BARN table's ``data`` (BARN's folder, relative to
+    ``base``) and ``worlds`` (``"start:stop[:step]"`` or a list; default all), as
+    ``[astar.barn]`` and the studies' ``[suite.barn]`` take them."""
     folder = t.get("data")
     if not isinstance(folder, str) or not folder:
         ctx.fail(f"{where}.data", folder, "must be the path of BARN's folder")
@@ -255,7 +262,7 @@ def _barn(ctx: Validator, t, base: Path) -> BarnMaps:
         ctx.fail(f"{where}.worlds", worlds, "must be start:stop[:step] or a list")
     if not picked or any(not 0 <= w < n for w in picked):
         ctx.fail(f"{where}.worlds", worlds, f"must pick worlds in [0, {n})")
-    return BarnMaps(str(path), picked)
+    return path, picked
 
 
 def _variants(ctx: Validator, items) -> tuple[AStarVariant, ...]:

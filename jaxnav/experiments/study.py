@@ -66,7 +66,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from jaxnav import presets
-from jaxnav.experiments.astar_study import AStarStudy, parse_astar
+from jaxnav.experiments.astar_study import AStarStudy, barn_worlds, parse_astar
 from jaxnav.experiments.config import (
     MAX_RANDOM,
     MAX_STEPS,
@@ -263,33 +263,7 @@ def parse_suite(ctx: Validator, t: dict, where: str, base_dir=None):
 
 def _barn(ctx: Validator, t, where: str, base: Path) -> BarnSuite:
     ctx.table(t, where, ("data", "worlds", "radius", "safety"))
-    folder = t.get("data")
-    if not isinstance(folder, str) or not folder:
-        ctx.fail(f"{where}.data", folder, "must be the path of BARN's folder")
-    path = Path(folder) if Path(folder).is_absolute() else base / folder
-    try:
-        n = barn.load_barn(path).n_worlds
-    except ValueError as exc:
-        ctx.fail(f"{where}.data", folder, str(exc))
-    worlds = t.get("worlds", f"0:{n}:1")
-    if isinstance(worlds, str):
-        parts = worlds.split(":")
-        try:
-            ints = [int(p) for p in parts]
-            if len(ints) not in (2, 3):
-                raise ValueError
-            picked = tuple(range(*ints))
-        except ValueError:
-            ctx.fail(f"{where}.worlds", worlds, "must be start:stop[:step] or a list")
-    elif isinstance(worlds, list) and all(
-        isinstance(w, int) and not isinstance(w, bool) for w in worlds
-    ):
-        picked = tuple(worlds)
-    else:
-        ctx.fail(f"{where}.worlds", worlds, "must be start:stop[:step] or a list")
-    bad = [w for w in picked if not 0 <= w < n]
-    if not picked or bad:
-        ctx.fail(f"{where}.worlds", worlds, f"must pick worlds in [0, {n})")
+    path, picked = barn_worlds(ctx, t, where, base)
     size = Range(0.0, 10.0, lo_open=True)
     return BarnSuite(
         data=str(path),
