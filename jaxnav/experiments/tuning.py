@@ -303,6 +303,14 @@ def suite_groups(suite: Suite, planner: str = "aids", progress=None) -> list:
         spec, _ = scenario_spec(sc, cfg)
         add(cfg, spec, sc.grid, sc.planner.astar_options(sc.robot), Path(ref).stem)
     plan = _planner(planner)
+
+    def planned(grid, start, goal, obs, robot, params, cfg, opts, name):
+        """Plan a mission of the planner ``plan`` and add it."""
+        gp = global_plan(grid, start[:2], goal, opts)
+        spec = make_spec(start, goal, gp.targets, obs, robot, params, cfg,
+                         route=gp.route, aids=plan.aids())  # fmt: skip
+        add(cfg, spec, grid, opts, name)
+
     if suite.random is not None:
         r = suite.random
         robot = presets.paper_robot()
@@ -315,19 +323,7 @@ def suite_groups(suite: Suite, planner: str = "aids", progress=None) -> list:
         for seed, grid, start, goal, obs in study_scenarios(
             r.n, r.seed, density=r.density
         ):
-            gp = global_plan(grid, start[:2], goal, opts)
-            spec = make_spec(
-                start,
-                goal,
-                gp.targets,
-                obs,
-                robot,
-                params,
-                cfg,
-                route=gp.route,
-                aids=plan.aids(),
-            )
-            add(cfg, spec, grid, opts, f"random-{seed}")
+            planned(grid, start, goal, obs, robot, params, cfg, opts, f"random-{seed}")
     if suite.barn is not None:
         data = barn.load_barn(suite.barn.data)
         robot = presets.jackal_robot()._replace(
@@ -344,19 +340,8 @@ def suite_groups(suite: Suite, planner: str = "aids", progress=None) -> list:
         opts = plan.astar_options(robot)
         for w in suite.barn.worlds:
             grid = barn.barn_grid(data, w)
-            gp = global_plan(grid, barn.START[:2], barn.GOAL, opts)
-            spec = make_spec(
-                barn.START,
-                barn.GOAL,
-                gp.targets,
-                [],
-                robot,
-                params,
-                cfg,
-                route=gp.route,
-                aids=plan.aids(),
-            )
-            add(cfg, spec, grid, opts, f"barn-{w}")
+            planned(grid, barn.START, barn.GOAL, [], robot, params, cfg, opts,
+                    f"barn-{w}")  # fmt: skip
     groups = []
     for cfg, rows in items.items():
         specs, cmaps, grids, options, names = zip(*rows, strict=True)
