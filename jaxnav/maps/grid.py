@@ -173,13 +173,22 @@ def world_to_cell(grid: GridMap, xy) -> np.ndarray:
     """World points [m] ``[..., 2]`` (x, y) -> int cells ``[..., 2]`` (row, col).
 
     Uses floor, so a point on a cell edge belongs to the cell with the larger index.
-    No bounds check: see :func:`in_bounds`.
+    No bounds check: see :func:`in_bounds` (points far outside, or NaN, give cells
+    outside every map rather than an undefined integer cast).
     """
     xy = np.asarray(xy, dtype=float)
     ox, oy = grid.origin
-    col = np.floor((xy[..., 0] - ox) / grid.resolution).astype(np.int64)
-    row = np.floor((xy[..., 1] - oy) / grid.resolution).astype(np.int64)
+
+    def index(v):
+        v = np.nan_to_num(np.floor(v), nan=-1.0, posinf=_FAR_CELL, neginf=-_FAR_CELL)
+        return np.clip(v, -_FAR_CELL, _FAR_CELL).astype(np.int64)
+
+    col = index((xy[..., 0] - ox) / grid.resolution)
+    row = index((xy[..., 1] - oy) / grid.resolution)
     return np.stack([row, col], axis=-1)
+
+
+_FAR_CELL = float(2**62)  # [cells] beyond any map, and exact in int64
 
 
 def cell_to_world(grid: GridMap, cells) -> np.ndarray:

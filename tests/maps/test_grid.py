@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -119,6 +121,18 @@ def test_in_bounds_and_is_free_treat_outside_as_blocked():
     cells = np.array([[0, 0], [1, 1], [-1, 0], [0, 6], [5, 0], [4, 5]])
     assert in_bounds(grid, cells).tolist() == [True, True, False, False, False, True]
     assert is_free(grid, cells).tolist() == [True, False, False, False, False, True]
+
+
+@pytest.mark.parametrize("x", [9.223372036854776e18, -1e300, np.inf, -np.inf, np.nan])
+def test_points_far_outside_map_to_cells_outside_without_a_cast_warning(x):
+    # found by the CLI fuzz test: a goal at x = 2**63 raised "invalid value
+    # encountered in cast" (under -W error) instead of "outside the map"
+    grid = make_grid(ROOM)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        cell = world_to_cell(grid, (x, 1.5))
+    assert not in_bounds(grid, cell)
+    assert not is_free(grid, cell)
 
 
 @pytest.mark.parametrize("res", [1.0, 0.05])
