@@ -25,10 +25,14 @@ config do). Axis order: weight settings, then robots.
   axis of each chunk over it (``shard_map``: every device runs the vmapped missions
   of its slice, no communication), the batch padded to a multiple of the device
   count, and to at least two missions per device, with missions that are done from
-  the start and dropped again. A mission's result then depends neither on the
-  device count nor on the chunk size (bit for bit on CPU: the tests compare whole
-  sweep tables on 1 and 4 devices; a batch of one mission per device, which XLA
-  compiles without its batch axis, differed in the last bit of path lengths).
+  the start and dropped again. With ``block=b`` the batch runs instead in
+  consecutive calls of ``b`` missions on every device (``b x devices`` a call, each
+  call until its own missions are done): every device then runs the same compiled
+  shape whatever the device count, so a mission's row is the same bit for bit on
+  1 and on N devices. Without blocks it is not: XLA:CPU's fast math orders float
+  operations by the per-device shape (2-4 of 1,000 random-suite rows differed in
+  their last bits between 1 and 2 devices, 0 with blocks). Sweeps use
+  :func:`sweep_block` (:data:`CPU_BLOCK` on CPU).
 
 Inputs are stacked on the NumPy side (:func:`jaxnav.mission.spec.stack_pytrees`,
 :func:`jaxnav.maps.clearance.stack_clearance_maps`).
@@ -69,6 +73,9 @@ __all__ = [
     "BATCH_AXIS",
     "local_mesh",
     "padded_size",
+    "CPU_BLOCK",
+    "block_size",
+    "sweep_block",
 ]
 
 _COMPILER_OPTIONS = dwa.COMPILER_OPTIONS  # the bare DWA step
@@ -80,6 +87,11 @@ BATCH_AXIS = "batch"  # the mesh axis the batch of missions is sharded over
 # missions per device at least: XLA:CPU compiles a batch of 1 differently (its
 # degenerate axis removed), and its rows differ from larger batches' in the last bit
 _MIN_PER_DEVICE = 2
+# [missions per device per call] of a blocked run on CPU. Measured on 2 cores (500
+# random-suite missions, one device, calls run one after another): blocks of 64,
+# 128 and 512 took 9.3, 9.2 and 9.1 s; each call stops when its own missions are
+# done. Changing it changes results' last bits, so sweeps record it.
+CPU_BLOCK = 128
 
 
 def _one(states, targets, obstacles, cmap, weights, robot, cfg, with_info):
@@ -227,6 +239,7 @@ def simulate_flat(
     chunk=100,
     replanner=None,
     mesh: Mesh | None = None,
+    block: int | None = None,
 ):
     """A flat batch of ``B`` missions, stopped early once all are done.
 
@@ -249,18 +262,42 @@ def simulate_flat(
         mesh: shard the batch over this 1-D mesh of local devices
             (:func:`local_mesh`), padding ``B`` to a multiple of its size (at least
             two missions per device); ``None``: one device, unsharded.
+        block: run the batch in consecutive calls of ``block`` missions per device
+            (``min(block, B)``, at least 2; the last call padded with missions done
+            from the start), each call until its own missions are done; the rows
+            then do not depend on the device count (bit for bit on CPU).
+            ``replanner`` must then offer ``part(lo, hi)``, as
+            :class:`~jaxnav.mission.replan.Replanner` does. ``None``: one call.
 
     Returns:
         ``(metrics, trajectories, steps_run)``: NumPy
         :class:`~jaxnav.mission.loop.MissionMetrics` with leaves ``[B, ...]``,
         f32[B, max_steps + 1, 6] (:data:`~jaxnav.mission.loop.TRAJECTORY_COLUMNS`)
-        and the number of scan steps actually executed.
+        and the number of scan steps actually executed (the longest call's).
     """
-    if mesh is not None:
-        return _simulate_sharded(
-            specs, cmap, weights, cfg, per_robot_map, chunk, replanner, mesh
+    if block is not None:
+        return _simulate_blocks(
+            specs, cmap, weights, cfg, per_robot_map, chunk, replanner, mesh, block
         )
+    if mesh is not None:
+        size = padded_size(int(np.shape(specs.goal)[0]), mesh.size)
+        return _simulate_sharded(specs, cmap, weights, cfg, per_robot_map, chunk,
+                                 replanner, mesh, size)  # fmt: skip
+    return _simulate_one(specs, cmap, weights, cfg, per_robot_map, chunk, replanner)
+
+
+def _simulate_one(specs, cmap, weights, cfg, per_robot_map, chunk, replanner,
+                  size=None):  # fmt: skip
+    """:func:`simulate_flat` on one device, unsharded, in one call (of ``size``
+    missions: ``B`` padded with missions done from the start; default ``B``)."""
+    n = int(np.shape(specs.goal)[0])
+    n_pad = 0 if size is None else size - n
+    if n_pad:
+        specs, weights = _pad(specs, n_pad), _pad(weights, n_pad)
+        cmap = _pad(cmap, n_pad) if per_robot_map else cmap
     carry = _init_flat(specs, cmap, per_robot_map)
+    if n_pad:
+        carry = _done_from(carry, n)
     first = np.asarray(loop.trajectory_row(carry))[:, None]
 
     def advance(c, sp):
@@ -269,7 +306,7 @@ def simulate_flat(
     carry, rows, steps_run = run_chunks(
         advance, carry, specs, cfg.max_steps, chunk, replanner
     )
-    return _finish(carry, [first, *rows], cfg, steps_run)
+    return _finish(carry, [first, *rows], cfg, steps_run, n)
 
 
 def _finish(carry, rows, cfg, steps_run, n=None):
@@ -295,10 +332,27 @@ def local_mesh(devices=None) -> Mesh:
     return Mesh(np.array(devices), (BATCH_AXIS,))
 
 
-def padded_size(n: int, n_devices: int) -> int:
+def padded_size(n: int, n_devices: int, block: int | None = None) -> int:
     """The batch a sharded run of ``n`` missions on ``n_devices`` computes: a
-    multiple of ``n_devices``, at least two missions per device."""
-    return max(_MIN_PER_DEVICE, -(-n // n_devices)) * n_devices
+    multiple of ``n_devices``, at least two missions per device; with ``block``
+    (:func:`simulate_flat`), a multiple of :func:`block_size` x ``n_devices``."""
+    if block is None:
+        return max(_MIN_PER_DEVICE, -(-n // n_devices)) * n_devices
+    per_call = block_size(n, block) * n_devices
+    return -(-n // per_call) * per_call
+
+
+def block_size(n: int, block: int) -> int:
+    """Missions per device per call of a blocked run of ``n`` missions: ``block``,
+    or ``n`` when fewer, and at least two. It does not depend on the device count."""
+    return max(_MIN_PER_DEVICE, min(block, n))
+
+
+def sweep_block() -> int | None:
+    """The ``block`` sweeps run with: :data:`CPU_BLOCK` on CPU, where rows must not
+    depend on the device count; ``None`` (one call, split over the devices) on
+    other backends."""
+    return CPU_BLOCK if jax.default_backend() == "cpu" else None
 
 
 @functools.lru_cache(maxsize=64)
@@ -342,9 +396,11 @@ def _pad(tree, n_pad: int):
 
 
 def _simulate_sharded(specs, cmap, weights, cfg, per_robot_map, chunk, replanner,
-                      mesh):  # fmt: skip
+                      mesh, size):  # fmt: skip
+    """:func:`simulate_flat` over ``mesh`` in one call of ``size`` missions (``B``
+    padded with missions done from the start)."""
     n = int(np.shape(specs.goal)[0])
-    n_pad = padded_size(n, mesh.size) - n
+    n_pad = size - n
     specs, weights = _pad(specs, n_pad), _pad(weights, n_pad)
     if per_robot_map:
         cmap = _pad(cmap, n_pad)
@@ -354,8 +410,7 @@ def _simulate_sharded(specs, cmap, weights, cfg, per_robot_map, chunk, replanner
     weights = jax.device_put(weights, shard)
     carry = init(jax.device_put(specs, shard), cmap)
     if n_pad:  # the padding missions are done from the start (they never step)
-        carry = jax.tree.map(np.array, carry)
-        carry.done[n:] = True
+        carry = _done_from(carry, n)
     first = np.asarray(loop.trajectory_row(carry))[:, None]
 
     def advance(c, sp):  # a no-op put for arrays already there
@@ -367,8 +422,51 @@ def _simulate_sharded(specs, cmap, weights, cfg, per_robot_map, chunk, replanner
     return _finish(carry, [first, *rows], cfg, steps_run, n)
 
 
+def _done_from(carry, n: int):
+    """``carry`` on the host with every mission from the ``n``-th on done."""
+    carry = jax.tree.map(np.array, carry)
+    carry.done[n:] = True
+    return carry
+
+
+def _simulate_blocks(specs, cmap, weights, cfg, per_robot_map, chunk, replanner,
+                     mesh, block):  # fmt: skip
+    """:func:`simulate_flat` in consecutive calls of ``block_size`` missions per
+    device, each padded to the same shape."""
+    n = int(np.shape(specs.goal)[0])
+    n_dev = 1 if mesh is None else mesh.size
+    per_call = block_size(n, block) * n_dev
+    parts, steps_run = [], 0
+    for lo in range(0, n, per_call):
+        hi = min(lo + per_call, n)
+
+        def part(tree, lo=lo, hi=hi):
+            return jax.tree.map(lambda a: np.asarray(a)[lo:hi], tree)
+
+        rp = None if replanner is None else replanner.part(lo, hi)
+        sub = (part(specs), part(cmap) if per_robot_map else cmap, part(weights))
+        if mesh is None:
+            met, traj, steps = _simulate_one(*sub, cfg, per_robot_map, chunk, rp,
+                                             per_call)  # fmt: skip
+        else:
+            met, traj, steps = _simulate_sharded(*sub, cfg, per_robot_map, chunk, rp,
+                                                 mesh, per_call)  # fmt: skip
+        parts.append((met, traj))
+        steps_run = max(steps_run, steps)
+    met = jax.tree.map(lambda *a: np.concatenate(a), *(p[0] for p in parts))
+    return met, np.concatenate([p[1] for p in parts]), steps_run
+
+
 def simulate_list(
-    specs, cmaps, weights, cfg, chunk=100, shape=None, replanner=None, mesh=None
+    specs,
+    cmaps,
+    weights,
+    cfg,
+    chunk=100,
+    shape=None,
+    replanner=None,
+    mesh=None,
+    block=None,
 ):
     """:func:`simulate_flat` of missions given as lists, each with its own map and
     weight setting.
@@ -381,7 +479,7 @@ def simulate_list(
         cfg: static :class:`~jaxnav.mission.spec.MissionConfig`.
         chunk: scan steps per compiled call.
         shape: ``(rows, cols)`` of the stacked fields.
-        replanner, mesh: as for :func:`simulate_flat`.
+        replanner, mesh, block: as for :func:`simulate_flat`.
 
     Returns:
         As :func:`simulate_flat`.
@@ -395,6 +493,7 @@ def simulate_list(
         chunk=chunk,
         replanner=replanner,
         mesh=mesh,
+        block=block,
     )
 
 

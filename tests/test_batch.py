@@ -193,3 +193,27 @@ def test_a_sharded_batch_equals_the_unsharded_one_and_padding_changes_no_row():
     assert alone[1].shape == (1, 101, 6)
     assert [batch.padded_size(n, d) for n, d in ((1, 1), (3, 1), (5, 4), (9, 4))] == [
         2, 3, 8, 12]  # fmt: skip
+    # blocked: calls of block_size(n, block) missions per device
+    assert [batch.padded_size(n, d, b) for n, d, b in
+            ((1, 1, 8), (3, 1, 2), (5, 4, 2), (9, 4, 8), (300, 2, 128))] == [
+        2, 4, 8, 32, 512]  # fmt: skip
+
+
+def test_blocked_runs_give_the_same_rows_with_and_without_a_mesh():
+    # three missions in blocks of two: a call of missions 0-1, then one of mission 2
+    # and a padding mission done from the start; the same shapes on and off the mesh
+    scenarios = [room_scenario([ROOM_POPUP]), room_scenario(y=5.0)]
+    scenarios.append(room_scenario(y=7.0))
+    cfg = MissionConfig(max_steps=100, max_key_nodes=16)
+    specs = [scenario_spec(s, cfg)[0] for s in scenarios]
+    cmaps = [make_clearance_map(s.grid) for s in scenarios]
+    ws = [s.weight_params() for s in scenarios]
+    plain = batch.simulate_list(specs, cmaps, ws, cfg, chunk=50)
+    runs = [batch.simulate_list(specs, cmaps, ws, cfg, chunk=50, block=2, mesh=m)
+            for m in (None, batch.local_mesh())]  # fmt: skip
+    for a, b, c in zip(*(jax.tree.leaves(r[0]) for r in (plain, *runs)), strict=True):
+        np.testing.assert_array_equal(b, c)
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-5)
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
+    np.testing.assert_allclose(plain[1], runs[0][1], rtol=1e-5, atol=1e-5)
+    assert runs[0][1].shape == (3, 101, 6)

@@ -63,9 +63,10 @@ COMPILER_OPTIONS = {
 # The closed loop's entry points (missions, sweeps, the tuning loss). Fast math lets
 # XLA:CPU order float operations by the batch's shape, so a mission's last bits, and
 # through the closed loop sometimes its outcome, depend on how many missions share a
-# device: on 1,000 random-suite missions, 4 rows differed between 1 and 2 devices,
-# none with it off (at about 25 % of the loop's speed). JAXNAV_EXACT=1, read at
-# import, turns it off for the loop; the bare DWA step keeps it.
+# device (2-4 of 1,000 random-suite rows differed between a chunk split over 1 and
+# over 2 devices). Sweeps therefore run every device on one shape (jaxnav.batch,
+# ``block``), which makes them equal. JAXNAV_EXACT=1, read at import, turns fast math
+# off for the loop (about 25 % slower); the bare DWA step keeps it.
 EXACT = os.environ.get("JAXNAV_EXACT", "0") not in ("", "0")
 _EXACT_OPTIONS = {**COMPILER_OPTIONS, "xla_cpu_enable_fast_math": False}
 LOOP_COMPILER_OPTIONS = _EXACT_OPTIONS if EXACT else COMPILER_OPTIONS

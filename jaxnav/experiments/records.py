@@ -55,7 +55,8 @@ __all__ = [
     "folder_lock",
 ]
 
-RESULT_VERSIONS = ("jax", "numpy", "jaxnav", "exact_loop")  # what results depend on
+# what results depend on
+RESULT_VERSIONS = ("jax", "numpy", "jaxnav", "exact_loop", "sweep_block")
 LOCK_NAME = ".jaxnav.lock"  # the lock file of an output folder
 
 
@@ -67,6 +68,7 @@ def versions() -> dict:
     """Versions of the software that produced a result, and the platform."""
     import jax  # here, so that reading records needs no jax
 
+    from jaxnav.batch import sweep_block
     from jaxnav.control.dwa import EXACT
 
     return {
@@ -77,6 +79,7 @@ def versions() -> dict:
         "platform": platform.platform(),
         "backend": jax.default_backend(),
         "exact_loop": EXACT,  # JAXNAV_EXACT: the closed loop without fast math
+        "sweep_block": sweep_block(),  # missions per device per call of a sweep
     }
 
 

@@ -5,7 +5,8 @@ settings to cross; :func:`jaxnav.experiments.sweep.run_study` runs every combina
 as one mission. Every key is optional except ``suite.scenarios`` or ``suite.random``::
 
     [study]
-    chunk = 64              # missions per compiled call and per saved part
+    chunk = 64              # missions per saved part (on CPU run in calls of at
+                            #   most 128 per device; elsewhere one call)
     max_steps = 1200        # scan steps per mission (default: the longest
                             #   scenario's max_time / dt)
 

@@ -33,7 +33,9 @@ refused (``fresh=True`` discards them). One run at a time holds the folder
 Scale-out, with the same study file and the same rows:
 
 * **Devices.** Each chunk's batch is sharded over every local device
-  (:func:`jaxnav.batch.local_mesh`), padded to a multiple of the device count.
+  (:func:`jaxnav.batch.local_mesh`); on CPU in calls of the same shape on every
+  device (``block`` of :func:`jaxnav.batch.simulate_flat`), so that the rows are the
+  same bit for bit on any device count.
 * **Hosts.** Processes joined by :func:`jaxnav.experiments.hosts.join`
   (:func:`jax.distributed.initialize`) share the chunks round-robin
   (:func:`~jaxnav.experiments.hosts.share`), each writing its own parts into the
@@ -62,7 +64,13 @@ from tqdm import tqdm
 
 from jaxnav import memory
 from jaxnav.atomic import atomic_path
-from jaxnav.batch import local_mesh, padded_size, simulate_list
+from jaxnav.batch import (
+    block_size,
+    local_mesh,
+    padded_size,
+    simulate_list,
+    sweep_block,
+)
 from jaxnav.experiments import hosts, parts, records
 from jaxnav.experiments.random_suite import study_scenarios
 from jaxnav.experiments.tables import mean_of, metric_rows, outcome_rates
@@ -312,11 +320,19 @@ def missions(study, cases=None):
 
 def run_chunk(rows, specs, cmaps, shape, cfg, chunk: int, cases, options, mesh=None):
     """Run one chunk of missions (``rows`` of :func:`missions`, at most ``chunk``,
-    all of one group, whose config is ``cfg``; padded to ``chunk`` so every chunk of
-    the group has the same shapes), replanning between scan chunks, sharded over
-    ``mesh`` (:func:`jaxnav.batch.local_mesh`; ``None``: one device), and return
-    its result rows (:data:`RESULT_COLUMNS`)."""
-    pad = rows + [rows[-1]] * (chunk - len(rows))  # fixed shape; padding dropped below
+    all of one group, whose config is ``cfg``), replanning between scan chunks,
+    sharded over ``mesh`` (:func:`jaxnav.batch.local_mesh`; ``None``: one device),
+    and return its result rows (:data:`RESULT_COLUMNS`).
+
+    Every call has the same shape: on CPU the chunk runs in blocks of
+    :func:`jaxnav.batch.block_size` missions per device (:func:`~jaxnav.batch.
+    sweep_block`), the last one padded, so a row does not depend on the device
+    count; elsewhere the chunk is padded to ``chunk`` and split over the devices.
+    """
+    block = sweep_block()
+    size = chunk if block is None else block_size(chunk, block)
+    size = -(-len(rows) // size) * size  # fixed shapes; padding dropped below
+    pad = rows + [rows[-1]] * (size - len(rows))
     replanner = Replanner.for_batch(
         [cases[r["case_index"]].grid for r in pad],
         [options[r["spec"]] for r in pad],
@@ -331,6 +347,7 @@ def run_chunk(rows, specs, cmaps, shape, cfg, chunk: int, cases, options, mesh=N
         shape=shape,
         replanner=replanner,
         mesh=mesh,
+        block=None if block is None else block_size(chunk, block),
     )
     study_columns = [c for c in RESULT_COLUMNS if c in rows[0]]
     out = []
@@ -430,7 +447,7 @@ def memory_needs(study, cases=None, chunk=None, n_devices=1) -> list[memory.Need
     n_planners = len(study.planners or [None])
     n_missions = len(cases) * n_planners * len(study.weights)
     chunk = min(study.chunk, n_missions) if chunk is None else chunk
-    batch = padded_size(chunk, n_devices)
+    batch = padded_size(chunk, n_devices, sweep_block())
     longest = max(cases, key=lambda c: c.max_time)
     steps = study.max_steps or math.ceil(longest.max_time / dt - 1e-9)
     needs, biggest, biggest_cells = [], None, 0

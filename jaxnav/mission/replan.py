@@ -13,7 +13,7 @@ runs in. When no route exists with the discs marked, the old plan stays.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -38,6 +38,8 @@ class Replanner:
         max_key_nodes: the specs' key-node slots.
         max_route_points: the specs' route slots.
         events: what it did, ``(mission, step, route [n, 2])`` per new plan.
+        offset: the batch index of this replanner's first mission (see
+            :meth:`part`), added to the mission index of its events.
     """
 
     grids: list
@@ -46,6 +48,7 @@ class Replanner:
     max_key_nodes: int
     max_route_points: int
     events: list = field(default_factory=list)
+    offset: int = 0
 
     @classmethod
     def for_batch(cls, grids, options, cfg) -> Replanner:
@@ -58,6 +61,13 @@ class Replanner:
             cfg.max_key_nodes,
             cfg.max_route_points,
         )
+
+    def part(self, lo: int, hi: int) -> Replanner:
+        """The replanner of missions ``lo:hi`` of the batch, for a call that runs
+        only those (:func:`jaxnav.batch.simulate_flat` with ``block``); its events
+        go to this replanner's list, with their batch index."""
+        return replace(self, grids=self.grids[lo:hi], options=self.options[lo:hi],
+                       offset=self.offset + lo)  # fmt: skip
 
     def __call__(self, carry, specs):
         """Serve the requests in ``carry`` (writable NumPy pytrees with a leading
@@ -95,7 +105,7 @@ class Replanner:
         legs = np.diff(np.concatenate([pos[None], plan.targets]), axis=0)
         carry.best_remaining[i] = np.float32(np.hypot(*legs.T).sum())
         carry.n_replans[i] += 1
-        self.events.append((i, int(carry.steps[i]), plan.route))
+        self.events.append((self.offset + i, int(carry.steps[i]), plan.route))
 
 
 def _start_cell(grid, pos, discs) -> np.ndarray:

@@ -189,7 +189,7 @@ def test_a_run_that_cannot_fit_one_mission_is_refused_before_it_starts(tmp_path)
     assert not (tmp_path / "out").exists()
 
 
-_EXACT_CHILD = """
+_BIG_CHILD = """
 import jax, numpy as np, pandas as pd
 from jaxnav.batch import local_mesh
 from jaxnav.experiments import study, sweep
@@ -200,7 +200,7 @@ st = study.parse_study({"study": {"chunk": 1024, "max_steps": 600},
 cases = sweep._cases(st)
 rows, specs, cmaps, cfgs, options = sweep.missions(st, cases)
 shape = tuple(max(c.field.shape[i] for c in cmaps) for i in (0, 1))
-run = [pd.DataFrame(sweep.run_chunk(rows, specs, cmaps, shape, cfgs[0], len(rows),
+run = [pd.DataFrame(sweep.run_chunk(rows, specs, cmaps, shape, cfgs[0], 1024,
                                     cases, options, local_mesh(jax.devices()[:d])))
        for d in (1, 2)]
 num = run[0].select_dtypes("number").columns
@@ -209,12 +209,16 @@ print("differing rows:", int((~same.all(axis=1)).sum()), "of", len(run[0]))
 """
 
 
-@pytest.mark.slow  # 1,000 missions of 600 steps, twice, without fast math
-def test_the_exact_loop_gives_one_and_two_devices_the_same_rows_bit_for_bit():
-    # with fast math on (the default) 4 of these 1,000 rows differed in their last
-    # bits between 1 and 2 devices (docs: JAXNAV_EXACT)
-    run = subprocess.run([sys.executable, "-c", _EXACT_CHILD], capture_output=True,
+@pytest.mark.slow  # 1,000 missions of up to 600 steps, twice
+@pytest.mark.parametrize("exact", ["0", "1"])
+def test_a_thousand_missions_give_one_and_two_devices_the_same_rows_bit_for_bit(
+    exact,
+):
+    # without blocks (one call split over the devices) 2-4 of these 1,000 rows
+    # differed in their last bits between 1 and 2 devices: fast math orders float
+    # operations by the per-device shape. JAXNAV_EXACT=1 turns fast math off.
+    run = subprocess.run([sys.executable, "-c", _BIG_CHILD], capture_output=True,
                          text=True, timeout=1200,
-                         env=_env(2, JAXNAV_EXACT="1"))  # fmt: skip
+                         env=_env(2, JAXNAV_EXACT=exact))  # fmt: skip
     assert run.returncode == 0, run.stderr[-2000:]
     assert "differing rows: 0 of 1000" in run.stdout, run.stdout

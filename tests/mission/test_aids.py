@@ -103,15 +103,26 @@ def test_batched_missions_equal_single_missions_with_replanning_on(detour):
         specs, cmaps, weights, cfg, chunk=200,
         replanner=Replanner.for_batch(grids, options, cfg),
     )  # fmt: skip
+    # in blocks of two: missions 0-1, then 2 with a padding mission; each call has
+    # the replanner of its own missions, whose events keep their batch index
+    blocked_replanner = Replanner.for_batch(grids, options, cfg)
+    b_met, b_traj, _ = batch.simulate_list(
+        specs, cmaps, weights, cfg, chunk=200, replanner=blocked_replanner, block=2
+    )
+    assert b_traj.shape == traj.shape
     for k, s in enumerate(scenarios):
         one = single if k == 0 else simulate(s)
         steps = int(one.metrics.steps)
-        assert int(met.steps[k]) == steps and int(met.reason[k]) == one.metrics.reason
-        assert int(met.n_replans[k]) == int(one.metrics.n_replans)
-        np.testing.assert_allclose(
-            traj[k, : steps + 1], one.trajectory, rtol=1e-5, atol=1e-5
-        )
+        for m, t in ((met, traj), (b_met, b_traj)):
+            assert int(m.steps[k]) == steps and int(m.reason[k]) == one.metrics.reason
+            assert int(m.n_replans[k]) == int(one.metrics.n_replans)
+            np.testing.assert_allclose(
+                t[k, : steps + 1], one.trajectory, rtol=1e-5, atol=1e-5
+            )
     assert int(met.n_replans[0]) >= 1 and int(met.n_replans[2]) >= 1
+    events = [e[0] for e in blocked_replanner.events]
+    assert sorted(set(events)) == [0, 2]
+    assert len(events) == int(b_met.n_replans.sum())
 
 
 # ------------------------------------------------------------------ failure classes
