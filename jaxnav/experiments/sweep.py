@@ -93,6 +93,7 @@ __all__ = [
     "missions",
     "run_chunk",
     "run_study",
+    "study_cases",
     "summarize",
 ]
 
@@ -156,6 +157,8 @@ class SweepResult:
 
 @dataclass(frozen=True, eq=False)
 class _Case:
+    """One scenario of a suite, before any planning (:func:`study_cases`)."""
+
     name: str
     source: str
     grid: object
@@ -170,7 +173,11 @@ class _Case:
     barn_length: float = math.nan  # [m] BARN's reference path (its score)
 
 
-def _cases(study) -> list[_Case]:
+def study_cases(study) -> list[_Case]:
+    """The scenarios of a study's (or a tuning suite's) ``[suite]``, in order: the
+    scenario files, the seeded random scenarios (paper robot), then the BARN worlds
+    (jackal robot, BARN's protocol); each with its robot, mission parameters, own
+    planner, time limit and robot preset."""
     out = []
     for ref, sc in zip(study.scenario_refs, study.scenarios, strict=True):
         params = scenario_params(sc)
@@ -255,7 +262,7 @@ def missions(study, cases=None):
         scenario, and the :class:`~jaxnav.mission.spec.MissionConfig` of each
         group of missions that share a DWA configuration.
     """
-    cases = _cases(study) if cases is None else cases
+    cases = study_cases(study) if cases is None else cases
     dt = MissionConfig().dwa.dt
     steps = study.max_steps or max(math.ceil(c.max_time / dt - 1e-9) for c in cases)
     slots = max([MissionConfig().max_discs] + [len(c.obstacles) for c in cases])
@@ -442,7 +449,7 @@ def memory_needs(study, cases=None, chunk=None, n_devices=1) -> list[memory.Need
     chunk of ``chunk`` missions (default ``min(study.chunk, missions)``), padded for
     ``n_devices`` (:func:`jaxnav.batch.padded_size`), with a field copy per mission;
     each part names its input."""
-    cases = _cases(study) if cases is None else cases
+    cases = study_cases(study) if cases is None else cases
     dt = MissionConfig().dwa.dt
     n_planners = len(study.planners or [None])
     n_missions = len(cases) * n_planners * len(study.weights)
@@ -500,7 +507,7 @@ def fit_chunk(study, cases=None, budget=None, n_devices: int = 1) -> int:
         MemoryBudgetError: not even one mission per chunk fits (one line naming
             the input that needs the most).
     """
-    cases = _cases(study) if cases is None else cases
+    cases = study_cases(study) if cases is None else cases
     n_missions = len(cases) * len(study.planners or [None]) * len(study.weights)
     top = min(study.chunk, n_missions)
 
@@ -564,7 +571,7 @@ def run_study(
         memory_budget = memory.resolve_budget(text)
     pid, n_proc = hosts.team()
     mesh = local_mesh(devices)
-    cases = _cases(study)
+    cases = study_cases(study)
     try:
         chunk = fit_chunk(study, cases, memory_budget, mesh.size)
     except memory.MemoryBudgetError:

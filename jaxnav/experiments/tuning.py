@@ -276,20 +276,22 @@ def _planner(kind: str):
 
 def suite_groups(suite: Suite, planner: str = "aids", progress=None) -> list:
     """The missions of a suite as :class:`~jaxnav.tune.closed_loop.Group` s, one
-    per static config (planned here, once, on the NumPy side)."""
-    from jaxnav.experiments.random_suite import study_scenarios
-    from jaxnav.maps import barn
+    per static config (planned here, once, on the NumPy side). The scenarios are the
+    sweep's (:func:`jaxnav.experiments.sweep.study_cases`); scenario files keep their
+    own planner, the random and BARN scenarios take ``planner`` ("aids" or
+    "paper"), each with as many steps as its own time limit."""
+    from jaxnav.experiments.sweep import study_cases
     from jaxnav.maps.clearance import make_clearance_map, stack_clearance_maps
     from jaxnav.mission.spec import (
         MissionConfig,
         config_for,
-        make_params,
         make_spec,
         scenario_spec,
         stack_pytrees,
     )
     from jaxnav.planning.route import global_plan
     from jaxnav.tune.closed_loop import Group
+    from jaxnav.types import RobotParams
 
     items = {}  # cfg -> [(spec, cmap, grid, options, name)]
 
@@ -298,50 +300,25 @@ def suite_groups(suite: Suite, planner: str = "aids", progress=None) -> list:
             (spec, make_clearance_map(grid), grid, opts, name)
         )
 
-    for ref, sc in zip(suite.scenario_refs, suite.scenarios, strict=True):
-        cfg = config_for(sc)
-        spec, _ = scenario_spec(sc, cfg)
-        add(cfg, spec, sc.grid, sc.planner.astar_options(sc.robot), Path(ref).stem)
     plan = _planner(planner)
-
-    def planned(grid, start, goal, obs, robot, params, cfg, opts, name):
-        """Plan a mission of the planner ``plan`` and add it."""
-        gp = global_plan(grid, start[:2], goal, opts)
-        spec = make_spec(start, goal, gp.targets, obs, robot, params, cfg,
-                         route=gp.route, aids=plan.aids())  # fmt: skip
-        add(cfg, spec, grid, opts, name)
-
-    if suite.random is not None:
-        r = suite.random
-        robot = presets.paper_robot()
-        dwa = plan.dwa_config(presets.paper_config())
-        cfg = MissionConfig(
-            dwa=dwa, max_steps=math.ceil(r.max_time / dwa.dt - 1e-9), max_key_nodes=64
-        )
-        params = make_params(max_time=r.max_time)
+    files = len(suite.scenarios)
+    for i, case in enumerate(study_cases(suite)):
+        if i < files:  # a scenario file: its own planner and config
+            sc = suite.scenarios[i]
+            cfg = config_for(sc)
+            spec, _ = scenario_spec(sc, cfg)
+            add(cfg, spec, sc.grid, sc.planner.astar_options(sc.robot), case.name)
+            continue
+        dwa = plan.dwa_config(presets.preset(case.preset)[2])
+        steps = math.ceil(case.max_time / dwa.dt - 1e-9)
+        cfg = MissionConfig(dwa=dwa, max_steps=steps, max_key_nodes=64)
+        robot = RobotParams(*(np.float32(v) for v in case.robot))
         opts = plan.astar_options(robot)
-        for seed, grid, start, goal, obs in study_scenarios(
-            r.n, r.seed, density=r.density
-        ):
-            planned(grid, start, goal, obs, robot, params, cfg, opts, f"random-{seed}")
-    if suite.barn is not None:
-        data = barn.load_barn(suite.barn.data)
-        robot = presets.jackal_robot()._replace(
-            radius=np.float32(suite.barn.radius), safety=np.float32(suite.barn.safety)
-        )
-        dwa = plan.dwa_config(presets.jackal_config())
-        cfg = MissionConfig(
-            dwa=dwa, max_steps=math.ceil(barn.TIME_LIMIT / dwa.dt), max_key_nodes=64
-        )
-        params = make_params(  # BARN's protocol, as a sweep runs it
-            switch_radius=barn.SWITCH_RADIUS, goal_tolerance=barn.GOAL_RADIUS,
-            max_time=barn.TIME_LIMIT,
-        )  # fmt: skip
-        opts = plan.astar_options(robot)
-        for w in suite.barn.worlds:
-            grid = barn.barn_grid(data, w)
-            planned(grid, barn.START, barn.GOAL, [], robot, params, cfg, opts,
-                    f"barn-{w}")  # fmt: skip
+        gp = global_plan(case.grid, np.asarray(case.start[:2]), case.goal, opts)
+        spec = make_spec(case.start, case.goal, gp.targets, list(case.obstacles),
+                         robot, case.params, cfg, route=gp.route,
+                         aids=plan.aids())  # fmt: skip
+        add(cfg, spec, case.grid, opts, case.name)
     groups = []
     for cfg, rows in items.items():
         specs, cmaps, grids, options, names = zip(*rows, strict=True)

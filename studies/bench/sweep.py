@@ -87,7 +87,7 @@ def child(size: str, out: str, result: str) -> None:
     wall = time.perf_counter() - t0
     steps = int(res.table["steps"].sum())
     # the single batch: the first chunk again, compiled and warm
-    cases = sweep._cases(st)
+    cases = sweep.study_cases(st)
     rows, specs, cmaps, cfgs, options = sweep.missions(st, cases)
     shape = tuple(max(c.field.shape[i] for c in cmaps) for i in (0, 1))
     first = [r for r in rows if r["group"] == 0][: res.chunk]
