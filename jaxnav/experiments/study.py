@@ -98,7 +98,7 @@ __all__ = [
     "parse_suite",
 ]
 
-MAX_CHUNK = 2**20  # missions per compiled call (a sweep runs min(chunk, missions))
+MAX_CHUNK = 2**20  # missions per saved part (a sweep runs min(chunk, missions))
 MAX_SETTINGS = 100_000  # crossed weight settings
 _LAM = Range(-100.0, 100.0)  # the heuristic weight's parameter: exp(lam K) finite
 _DT = presets.paper_config().dt  # [s] the random suite's step

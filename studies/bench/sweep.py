@@ -3,7 +3,8 @@
 The study: 100 seeded random scenarios (30 x 30 maps at 10 % obstacles, 4 pop-up
 discs; ``[suite.random]``) x 1,000 DWA weight settings (heading 10 x velocity 5 x
 clearance 5 x smooth 4), one planner (improved A*), 100,000 missions of at most
-``max_steps`` steps, ``chunk`` missions per compiled call. Each device count runs
+``max_steps`` steps, ``chunk`` missions per saved part (on CPU in calls of 128 per
+device, ``jaxnav.batch.CPU_BLOCK``). Each device count runs
 in a fresh process (``XLA_FLAGS=--xla_force_host_platform_device_count=D``):
 ``jaxnav.run_study`` into an empty folder (planning, compiling, every chunk with
 its replanning, the parquet parts and the merge), then, in the same process and
