@@ -293,8 +293,7 @@ def _simulate_one(specs, cmap, weights, cfg, per_robot_map, chunk, replanner,
     n = int(np.shape(specs.goal)[0])
     n_pad = 0 if size is None else size - n
     if n_pad:
-        specs, weights = _pad(specs, n_pad), _pad(weights, n_pad)
-        cmap = _pad(cmap, n_pad) if per_robot_map else cmap
+        specs, cmap, weights = _pad_batch(specs, cmap, weights, n_pad, per_robot_map)
     carry = _init_flat(specs, cmap, per_robot_map)
     if n_pad:
         carry = _done_from(carry, n)
@@ -395,15 +394,20 @@ def _pad(tree, n_pad: int):
     )
 
 
+def _pad_batch(specs, cmap, weights, n_pad: int, per_robot_map: bool):
+    """``(specs, cmap, weights)`` as NumPy, each mission's leaves (and its map, when
+    per mission) with the last mission repeated ``n_pad`` times."""
+    cmap = _pad(cmap, n_pad) if per_robot_map else cmap
+    return _pad(specs, n_pad), cmap, _pad(weights, n_pad)
+
+
 def _simulate_sharded(specs, cmap, weights, cfg, per_robot_map, chunk, replanner,
                       mesh, size):  # fmt: skip
     """:func:`simulate_flat` over ``mesh`` in one call of ``size`` missions (``B``
     padded with missions done from the start)."""
     n = int(np.shape(specs.goal)[0])
     n_pad = size - n
-    specs, weights = _pad(specs, n_pad), _pad(weights, n_pad)
-    if per_robot_map:
-        cmap = _pad(cmap, n_pad)
+    specs, cmap, weights = _pad_batch(specs, cmap, weights, n_pad, per_robot_map)
     init, advance_fn, shard, map_shard = _sharded(mesh, cfg, chunk, per_robot_map)
     # host arrays are placed explicitly (with several processes jit refuses them)
     cmap = jax.device_put(cmap, map_shard)

@@ -173,13 +173,19 @@ def test_map_episodes_equals_a_loop_with_shared_or_stacked_maps():
         assert float(stacked[k]) == pytest.approx(float(fn(w, episodes[k], one, 2.0)))
 
 
-def test_a_sharded_batch_equals_the_unsharded_one_and_padding_changes_no_row():
+def _three_room_missions():
+    """``(specs, cmaps, weights, cfg)`` of three room missions (one with a pop-up
+    disc), 100 steps at most."""
     scenarios = [room_scenario([ROOM_POPUP]), room_scenario(y=5.0)]
     scenarios.append(room_scenario(y=7.0))
     cfg = MissionConfig(max_steps=100, max_key_nodes=16)
     specs = [scenario_spec(s, cfg)[0] for s in scenarios]
     cmaps = [make_clearance_map(s.grid) for s in scenarios]
-    ws = [s.weight_params() for s in scenarios]
+    return specs, cmaps, [s.weight_params() for s in scenarios], cfg
+
+
+def test_a_sharded_batch_equals_the_unsharded_one_and_padding_changes_no_row():
+    specs, cmaps, ws, cfg = _three_room_missions()
     mesh = batch.local_mesh()  # this process's one CPU device (conftest)
     plain = batch.simulate_list(specs, cmaps, ws, cfg, chunk=50)
     sharded = batch.simulate_list(specs, cmaps, ws, cfg, chunk=50, mesh=mesh)
@@ -202,12 +208,7 @@ def test_a_sharded_batch_equals_the_unsharded_one_and_padding_changes_no_row():
 def test_blocked_runs_give_the_same_rows_with_and_without_a_mesh():
     # three missions in blocks of two: a call of missions 0-1, then one of mission 2
     # and a padding mission done from the start; the same shapes on and off the mesh
-    scenarios = [room_scenario([ROOM_POPUP]), room_scenario(y=5.0)]
-    scenarios.append(room_scenario(y=7.0))
-    cfg = MissionConfig(max_steps=100, max_key_nodes=16)
-    specs = [scenario_spec(s, cfg)[0] for s in scenarios]
-    cmaps = [make_clearance_map(s.grid) for s in scenarios]
-    ws = [s.weight_params() for s in scenarios]
+    specs, cmaps, ws, cfg = _three_room_missions()
     plain = batch.simulate_list(specs, cmaps, ws, cfg, chunk=50)
     runs = [batch.simulate_list(specs, cmaps, ws, cfg, chunk=50, block=2, mesh=m)
             for m in (None, batch.local_mesh())]  # fmt: skip

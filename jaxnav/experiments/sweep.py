@@ -337,9 +337,10 @@ def run_chunk(rows, specs, cmaps, shape, cfg, chunk: int, cases, options, mesh=N
     count; elsewhere the chunk is padded to ``chunk`` and split over the devices.
     """
     block = sweep_block()
-    size = chunk if block is None else block_size(chunk, block)
-    size = -(-len(rows) // size) * size  # fixed shapes; padding dropped below
-    pad = rows + [rows[-1]] * (size - len(rows))
+    if block is not None:  # the same calls in every chunk of the study
+        block = block_size(chunk, block)
+    size = chunk if block is None else -(-len(rows) // block) * block
+    pad = rows + [rows[-1]] * (size - len(rows))  # fixed shapes; dropped below
     replanner = Replanner.for_batch(
         [cases[r["case_index"]].grid for r in pad],
         [options[r["spec"]] for r in pad],
@@ -354,7 +355,7 @@ def run_chunk(rows, specs, cmaps, shape, cfg, chunk: int, cases, options, mesh=N
         shape=shape,
         replanner=replanner,
         mesh=mesh,
-        block=None if block is None else block_size(chunk, block),
+        block=block,
     )
     study_columns = [c for c in RESULT_COLUMNS if c in rows[0]]
     out = []
