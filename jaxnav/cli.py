@@ -429,6 +429,15 @@ def _add_tune(subparsers) -> None:
     )
 
 
+def _vs_paper(vs: dict) -> str:
+    """``"  vs paper +a/-b (p 0.50), time x0.95 [0.92, 0.98]"``."""
+    text = f"  vs paper +{vs['only_a']}/-{vs['only_b']} (p {vs['mcnemar_p']:.2f})"
+    if vs["time_ratio"] is not None:
+        lo, hi = vs["time_ratio_ci95"]
+        text += f", time x{vs['time_ratio']:.3f} [{lo:.3f}, {hi:.3f}]"
+    return text
+
+
 def _cmd_tune(args) -> int:
     from jaxnav.experiments.tuning import REPORT_KEYS, load_tune_study, run_tune
 
@@ -445,9 +454,11 @@ def _cmd_tune(args) -> int:
         r = report[key]
         if r and "success" in r:
             t = r["time_to_goal"]
+            vs = report["paired_vs_paper"].get(key)
             print(f"  {key:12} success {r['success']:.3f}  collision "
                   f"{r['collision']:.3f}  time "
-                  + (f"{t:.1f} s" if t is not None else "-"))  # fmt: skip
+                  + (f"{t:.1f} s" if t is not None else "-")
+                  + (_vs_paper(vs) if vs else ""))  # fmt: skip
     print(f"wrote {os.path.join(args.out, 'report.json')}, tuned.toml, loss.csv")
     return 0
 

@@ -57,7 +57,11 @@ for scenario and study files), ``evals.jsonl`` (every hard evaluation, reused on
 rerun) and ``report.json``: per method (``tuned``, ``paper``, ``grid_best``,
 ``random_best``, ``cmaes_best``, ``optuna_best``) the weights and, on the hold-out
 suite with the hard DWA, success, collision, mean time to goal and smoothness (means
-over the successes), and ``budget_robot_steps``.
+over the successes), ``budget_robot_steps``, and ``paired_vs_paper``: each method
+against the paper's weights mission by mission on the hold-out
+(:func:`jaxnav.tune.evaluation.paired`: the missions only one of them solves with
+McNemar's exact p, and the ratio of the mean times to goal on the missions both
+solve with a bootstrap 95 % interval).
 
 Budget: robot-steps (:mod:`jaxnav.tune.closed_loop`): every simulated mission step
 until the mission ended counts once, a gradient evaluation's steps count
@@ -440,7 +444,7 @@ def run_tune(
     from tqdm import tqdm
 
     from jaxnav.tune import baselines as bl
-    from jaxnav.tune.evaluation import hard_eval, summarize
+    from jaxnav.tune.evaluation import hard_eval, paired, summarize
     from jaxnav.tune.search import (
         candidates,
         init_state,
@@ -565,15 +569,16 @@ def run_tune(
                 **hold_summary,
                 "per_mission": {"success": o.success, "time_s": o.time_s},
             }
-        both = by_key["tuned"].success & by_key["paper"].success
+        base = by_key["paper"]
+        vs_paper = {
+            k: paired(o.success, o.time_s, base.success, base.time_s)
+            for k, o in by_key.items()
+            if k != "paper"
+        }
         common = {
-            "missions": int(both.sum()),
-            "tuned_time_to_goal": float(by_key["tuned"].time_s[both].mean())
-            if both.any()
-            else None,
-            "paper_time_to_goal": float(by_key["paper"].time_s[both].mean())
-            if both.any()
-            else None,
+            "missions": vs_paper["tuned"]["common"],
+            "tuned_time_to_goal": vs_paper["tuned"]["time_a"],
+            "paper_time_to_goal": vs_paper["tuned"]["time_b"],
         }
         full = study.baselines["full_grid"] ** 4
         report = {
@@ -583,6 +588,7 @@ def run_tune(
             "holdout_missions": int(sum(g.n for g in hold)),
             "holdout_names": [n for g in hold for n in g.names],
             "tuned_vs_paper_common_successes": common,
+            "paired_vs_paper": vs_paper,
             "train_missions": int(sum(g.n for g in train)),
             "budget_definition": "mission steps until each mission ended; gradient "
             "evaluations count their forward steps 3x",

@@ -6,7 +6,8 @@ argmax DWA and replanning between chunks, as :func:`jaxnav.batch.simulate_flat`
 runs a sweep; a population is one flat batch (candidates x missions), cut into
 calls of at most :data:`MAX_BATCH` missions. :func:`summarize` turns the per-mission
 outcomes into the numbers the tuners compare: success and collision rates, mean time
-to goal and smoothness over the successes, and the scalar :func:`objective`.
+to goal and smoothness over the successes, and the scalar :func:`objective`;
+:func:`paired` compares two settings mission by mission.
 """
 
 from __future__ import annotations
@@ -20,7 +21,15 @@ from jaxnav.batch import simulate_flat
 from jaxnav.mission.replan import Replanner
 from jaxnav.types import Weights
 
-__all__ = ["MAX_BATCH", "TIME_BONUS", "Outcome", "hard_eval", "summarize", "objective"]
+__all__ = [
+    "MAX_BATCH",
+    "TIME_BONUS",
+    "Outcome",
+    "hard_eval",
+    "summarize",
+    "objective",
+    "paired",
+]
 
 MAX_BATCH = 512  # missions per compiled call
 PER_CALL = 8  # candidates per compiled call (fewer are padded)
@@ -68,6 +77,59 @@ def summarize(o: Outcome) -> dict:
         "n": int(len(o.success)),
         "robot_steps": o.robot_steps,
     }
+
+
+def paired(success_a, time_a, success_b, time_b, n_boot: int = 2000, seed: int = 0):
+    """Setting A against setting B on the same missions (both in suite order).
+
+    Success: the missions only one of them solves, and the exact two-sided McNemar
+    test on them (a binomial test of the discordant pairs at 1/2; 1.0 when there
+    are none). Time to goal: over the missions both solve, the ratio of the mean
+    times A / B with a 95 % percentile bootstrap interval over those missions
+    (``n_boot`` resamples from ``seed``: the same inputs give the same interval).
+
+    Args:
+        success_a, success_b: bool[M].
+        time_a, time_b: f[M] [s] (only the common successes are read).
+
+    Returns:
+        ``{"missions", "only_a", "only_b", "success_diff", "mcnemar_p", "common",
+        "time_a", "time_b", "time_ratio", "time_ratio_ci95"}``; the time entries
+        are None when no mission is solved by both.
+    """
+    from scipy.stats import binomtest
+
+    sa, sb = np.asarray(success_a, bool), np.asarray(success_b, bool)
+    ta, tb = np.asarray(time_a, np.float64), np.asarray(time_b, np.float64)
+    only_a, only_b = int(np.sum(sa & ~sb)), int(np.sum(sb & ~sa))
+    k = only_a + only_b
+    p = float(binomtest(only_a, k, 0.5).pvalue) if k else 1.0
+    both = sa & sb
+    out = {
+        "missions": int(len(sa)),
+        "only_a": only_a,
+        "only_b": only_b,
+        "success_diff": float(np.mean(sa) - np.mean(sb)),
+        "mcnemar_p": min(p, 1.0),
+        "common": int(both.sum()),
+        "time_a": None,
+        "time_b": None,
+        "time_ratio": None,
+        "time_ratio_ci95": None,
+    }
+    if not both.any():
+        return out
+    xa, xb = ta[both], tb[both]
+    idx = np.random.default_rng(seed).integers(0, len(xa), (n_boot, len(xa)))
+    ratios = xa[idx].mean(axis=1) / xb[idx].mean(axis=1)
+    lo, hi = np.percentile(ratios, [2.5, 97.5])
+    out.update(
+        time_a=float(xa.mean()),
+        time_b=float(xb.mean()),
+        time_ratio=float(xa.mean() / xb.mean()),
+        time_ratio_ci95=[float(lo), float(hi)],
+    )
+    return out
 
 
 def _tile(tree, k):

@@ -135,6 +135,13 @@ def test_a_whole_run_writes_every_result(tmp_path):
         )
         if key.endswith("_best"):
             assert r["robot_steps"] <= report["budget_robot_steps"]
+        if key != "paper":  # the paired comparison counts the per-mission outcomes
+            vs = report["paired_vs_paper"][key]
+            mine = np.array(r["per_mission"]["success"])
+            base = np.array(report["paper"]["per_mission"]["success"])
+            assert vs["only_a"] == int(np.sum(mine & ~base))
+            assert vs["only_b"] == int(np.sum(base & ~mine))
+            assert vs["common"] == int(np.sum(mine & base))
     weights = tomllib.loads((out / "tuned.toml").read_text())["weights"]
     sc = parse_scenario(
         {
