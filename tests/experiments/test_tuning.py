@@ -165,12 +165,15 @@ def test_a_run_killed_with_sigkill_resumes_to_the_same_weights(tmp_path):
         "XDG_CACHE_HOME": str(tmp_path / "cache"),
     }
     cmd = [sys.executable, "-m", "jaxnav.cli", "tune", str(path), "--no-progress"]
-    subprocess.run(
+    whole = subprocess.run(
         [*cmd, "--out", str(tmp_path / "whole")],
         env=env,
         check=True,
         capture_output=True,
+        text=True,
     )
+    tuned_line = next(ln for ln in whole.stdout.splitlines() if "tuned " in ln)
+    assert " vs paper +" in tuned_line and "(p " in tuned_line  # the paired summary
     killed = tmp_path / "killed"
     proc = subprocess.Popen(
         [*cmd, "--out", str(killed)],
