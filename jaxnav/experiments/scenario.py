@@ -136,7 +136,7 @@ _ROBOT_RANGES = {
     "safety": Range(0.0, 100.0),
     "clearance_cap": Range(0.0, 1e3, lo_open=True),
 }
-_WEIGHT_RANGE = Range(0.0, math.inf, hi_open=True)  # finite and >= 0
+WEIGHT_RANGE = Range(0.0, 1e6)  # the DWA scores in float32: far from its overflow
 _PLANNER_RANGES = {
     "switch_radius": _POSITIVE,
     "goal_tolerance": _POSITIVE,
@@ -289,7 +289,7 @@ def parse_scenario(data: dict, source: str = "<dict>", base_dir=None) -> Scenari
     base_w = presets.paper_weights()
     weights = Weights(
         *(
-            ctx.number(weights_t, "weights", f, getattr(base_w, f), _WEIGHT_RANGE)
+            ctx.number(weights_t, "weights", f, getattr(base_w, f), WEIGHT_RANGE)
             for f in WEIGHT_FIELDS
         )
     )

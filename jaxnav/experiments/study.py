@@ -52,10 +52,11 @@ problems, random maps, BARN) with A* variants and plans queries, not missions
 (:mod:`jaxnav.experiments.astar_study`, :mod:`jaxnav.experiments.astar_sweep`).
 
 Bounds: ``chunk`` <= 2^20 (a sweep runs ``min(chunk, missions)``), ``max_steps`` <=
-10^6, ``suite.random.n`` <= 100,000, ``|lam|`` <= 100, at most 100,000 crossed weight
-settings. Errors are :class:`~jaxnav.experiments.config.ScenarioError` naming the
-file, the key (``planners[1].lam``, ``weights.smooth[2]``) and the value. Parsing
-imports no jax; the scenarios themselves are loaded and validated by
+10^6, ``suite.random.n`` <= 100,000, ``|lam|`` <= 100, weights in [0, 10^6], at most
+100,000 crossed weight settings. Errors are
+:class:`~jaxnav.experiments.config.ScenarioError` naming the file, the key
+(``planners[1].lam``, ``weights.smooth[2]``) and the value. Parsing imports no jax;
+the scenarios themselves are loaded and validated by
 :mod:`jaxnav.experiments.scenario`.
 """
 
@@ -79,6 +80,7 @@ from jaxnav.experiments.config import (
 from jaxnav.experiments.scenario import (
     AID_KEYS,
     WEIGHT_FIELDS,
+    WEIGHT_RANGE,
     Scenario,
     load_scenario,
     parse_planner,
@@ -313,8 +315,8 @@ def _weights(ctx: Validator, t: dict):
             key = f"weights.{f}[{i}]" if isinstance(v, list) else f"weights.{f}"
             if isinstance(x, bool) or not isinstance(x, int | float):
                 ctx.fail(key, x, "must be a number")
-            if not (x >= 0 and math.isfinite(x)):
-                ctx.fail(key, x, "must be finite and >= 0")
+            if x not in WEIGHT_RANGE:
+                ctx.fail(key, x, WEIGHT_RANGE.describe())
         axes.append([float(x) for x in values])
     n = math.prod(len(a) for a in axes)
     if n > MAX_SETTINGS:

@@ -125,6 +125,7 @@ def test_load_scenario_reports_toml_syntax_and_missing_files(tmp_path: Path):
         ("robot.safety", -0.1),
         ("robot.clearance_cap", 0),
         ("weights.smooth", math.inf),
+        ("weights.clearance", 1e300),
         ("planner.max_time", 1e8),
         ("planner.max_time", 1e-300),
         ("planner.max_time", 10**400),

@@ -40,6 +40,7 @@ def _parse(tmp_path, **sections):
         ({"planners": [{"kind": "improved", "lam": 710.0}]}, "planners[0].lam = 710.0"),
         ({"planners": [{"kind": "improved", "lam": 10**400}]}, "planners[0].lam"),
         ({"weights": {"smooth": [float("inf")]}}, "weights.smooth[0] = inf"),
+        ({"weights": {"clearance": 1e300}}, "weights.clearance = 1e+300"),
         ({"weights": dict.fromkeys(WEIGHTS, [0.1] * 20)}, "160,000 crossed"),
     ],
 )
