@@ -9,21 +9,30 @@ the map: :mod:`jaxnav.planning.costmap`), and writes the new key nodes and route
 that mission's spec; the mission restarts at its first key node. A mission that
 did not ask is untouched, so a mission's result does not depend on the batch it
 runs in. When no route exists with the discs marked, the old plan stays.
+
+A sweep's missions share few maps, and many of them ask from the same cell with
+the same discs seen (the weight settings of one scenario stuck at one place), so a
+replanner remembers its A* results by what they depend on, the map, the start and
+goal cells, the options and the discs: a request served from memory gets the same
+plan, bit for bit, without the search.
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from jaxnav.maps.grid import cell_to_world, world_to_cell
 from jaxnav.mission.spec import make_route
-from jaxnav.planning import costmap
+from jaxnav.planning import astar, costmap
 from jaxnav.planning.keynodes import pad_key_nodes
-from jaxnav.planning.route import global_plan
+from jaxnav.planning.route import follow
 
 __all__ = ["Replanner"]
+
+MEMORY = 4096  # A* results a replanner remembers (least recently used dropped)
 
 
 @dataclass
@@ -40,6 +49,11 @@ class Replanner:
         events: what it did, ``(mission, step, route [n, 2])`` per new plan.
         offset: the batch index of this replanner's first mission (see
             :meth:`part`), added to the mission index of its events.
+        plans: ``plans(grid, start_cell, goal_cell, options, discs)``: A*
+            (:func:`jaxnav.planning.astar.plan`) remembering its last
+            :data:`MEMORY` results; shared by the parts of this replanner.
+        clearances: ``clearances(grid, discs)``: the clearance with the discs
+            (:func:`jaxnav.planning.costmap.clearance_with`), remembered likewise.
     """
 
     grids: list
@@ -49,6 +63,15 @@ class Replanner:
     max_route_points: int
     events: list = field(default_factory=list)
     offset: int = 0
+    plans: object = field(default=None, repr=False, compare=False)
+    clearances: object = field(default=None, repr=False, compare=False)
+
+    def __post_init__(self):
+        # keyed by the arguments (maps by identity: GridMap is frozen and read-only)
+        if self.plans is None:
+            self.plans = functools.lru_cache(MEMORY)(astar.plan)
+        if self.clearances is None:
+            self.clearances = functools.lru_cache(MEMORY)(costmap.clearance_with)
 
     @classmethod
     def for_batch(cls, grids, options, cfg) -> Replanner:
@@ -86,10 +109,13 @@ class Replanner:
         seen = np.flatnonzero(carry.obs_seen[i] & carry.obs_on[i])
         age = np.maximum(t - carry.obs_t_on[i], 0.0)
         xy = obs.xy[i] + obs.vel[i] * age[:, None]
-        discs = [(*xy[j], float(obs.radius[i, j])) for j in seen]
+        discs = tuple((*xy[j], float(obs.radius[i, j])) for j in seen)
         grid = self.grids[i]
-        start = _start_cell(grid, pos, discs)
-        plan = global_plan(grid, start, specs.goal[i], self.options[i], discs=discs)
+        start = _start_cell(grid, pos, self.clearances(grid, discs))
+        goal = np.asarray(specs.goal[i], dtype=np.float64)
+        cells = (tuple(world_to_cell(grid, p).tolist()) for p in (start, goal))
+        result = self.plans(grid, *cells, self.options[i], discs)
+        plan = follow(result, start, goal)
         if plan.plan is None or not plan.plan.success:
             return
         if len(plan.targets) > self.max_key_nodes:
@@ -108,13 +134,13 @@ class Replanner:
         self.events.append((self.offset + i, int(carry.steps[i]), plan.route))
 
 
-def _start_cell(grid, pos, discs) -> np.ndarray:
+def _start_cell(grid, pos, clear) -> np.ndarray:
     """[m] where to plan from: the robot's position, or, when its cell's centre is
     inside a disc or a square (the robot stands beside a disc on a coarse grid), the
-    centre of the neighbouring cell with the most clearance."""
+    centre of the neighbouring cell with the most clearance (``clear``: [m] per
+    cell, :func:`jaxnav.planning.costmap.clearance_with`)."""
     cell = world_to_cell(grid, pos)
     r0, c0 = int(cell[0]), int(cell[1])
-    clear = costmap.clearance_with(grid, discs)
     if 0 <= r0 < grid.rows and 0 <= c0 < grid.cols and clear[r0, c0] > 0:
         return pos
     best, where = -np.inf, pos

@@ -26,6 +26,7 @@ __all__ = [
     "GlobalPlan",
     "planner_options",
     "global_plan",
+    "follow",
 ]
 
 PLANNER_KINDS = ("traditional", "improved", "none")
@@ -107,7 +108,20 @@ def global_plan(
     options = planner_options(planner) if isinstance(planner, str) else planner
     given = {"margin": margin, "clearance": clearance, "inflation": inflation}
     options = replace(options, **{k: v for k, v in given.items() if v is not None})
-    result = plan_xy(grid, start_xy, goal_xy, options, discs)
+    return follow(plan_xy(grid, start_xy, goal_xy, options, discs), start, goal)
+
+
+def follow(result: PlanResult, start_xy, goal_xy) -> GlobalPlan:
+    """The :class:`GlobalPlan` of an A* ``result`` between world points [m] in its
+    start and goal cells (what :func:`global_plan` returns for it; a result found
+    once serves every start and goal in those cells).
+
+    Args:
+        result: the :class:`~jaxnav.planning.astar.PlanResult` (not modified).
+        start_xy, goal_xy: world points [m], the exact ends of the route.
+    """
+    start = np.asarray(start_xy, dtype=np.float64).reshape(1, 2)
+    goal = np.asarray(goal_xy, dtype=np.float64).reshape(1, 2)
     if not result.success or len(result.key_xy) < 2:
         return GlobalPlan(goal, np.concatenate([start, goal]), result)
     # key nodes are cell centres; the last one is replaced by the exact goal

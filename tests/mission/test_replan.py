@@ -1,0 +1,83 @@
+"""The replanner against direct calls of the global planner: what it writes into a
+mission's spec, and that the A* results it remembers serve only requests with the
+same map, cells, options and discs."""
+
+from __future__ import annotations
+
+import jax
+import numpy as np
+import pytest
+
+from jaxnav.maps.clearance import make_clearance_map
+from jaxnav.maps.grid import world_to_cell
+from jaxnav.mission import loop
+from jaxnav.mission.replan import Replanner
+from jaxnav.mission.spec import config_for, make_route, scenario_spec, stack_pytrees
+from jaxnav.planning.keynodes import pad_key_nodes
+from jaxnav.planning.route import global_plan
+
+from .test_aids import CORRIDORS, PARKED, _scenario
+
+# (x, y) [m] of each mission when it asks: 0 and 1 at one point, 2 elsewhere in the
+# same cell, 3 in another cell; 4 at 0's point with the disc not seen
+POSITIONS = [(3.2, 2.1), (3.2, 2.1), (3.45, 2.35), (5.5, 1.6), (3.2, 2.1)]
+
+
+@pytest.fixture(scope="module")
+def asked():
+    sc = _scenario(CORRIDORS, (2.0, 2.0, 0.0), (14.0, 2.0), obstacles=[PARKED])
+    cfg = config_for(sc)
+    spec, _ = scenario_spec(sc, cfg)
+    cmap = make_clearance_map(sc.grid)
+    carry = jax.tree.map(np.asarray, loop.init_carry(spec, cmap))
+    n = len(POSITIONS)
+    carry = jax.tree.map(np.array, stack_pytrees([carry] * n))
+    specs = jax.tree.map(np.array, stack_pytrees([spec] * n))
+    carry.state.pose[:, :2] = np.float32(POSITIONS)
+    carry.steps[:] = 40  # the disc (no trigger time) has been on since t = 0
+    carry.obs_on[:, 0] = True
+    carry.obs_seen[:, 0] = True
+    carry.obs_seen[4, 0] = False
+    carry.obs_t_on[:, 0] = 0.0
+    carry.replan[:] = True
+    options = [sc.planner.astar_options(sc.robot)] * n
+    return sc, cfg, carry, specs, options
+
+
+def test_each_request_gets_the_plan_of_a_direct_call(asked):
+    sc, cfg, carry, specs, options = asked
+    rp = Replanner.for_batch([sc.grid] * len(POSITIONS), options, cfg)
+    c, s = rp(jax.tree.map(np.array, carry), jax.tree.map(np.array, specs))
+    xy = specs.obstacles.xy[0, 0]
+    disc = (float(xy[0]), float(xy[1]), float(specs.obstacles.radius[0, 0]))
+    for i, pos in enumerate(POSITIONS):
+        discs = [] if i == 4 else [disc]
+        at = np.float32(pos).astype(np.float64)  # where the carry has the robot
+        ref = global_plan(sc.grid, at, specs.goal[i], options[i], discs=discs)
+        keys = pad_key_nodes(ref.targets, cfg.max_key_nodes)
+        np.testing.assert_array_equal(s.keys.xy[i], keys.xy)
+        assert s.keys.n_valid[i] == keys.n_valid
+        route = make_route(np.concatenate([at[None], ref.route]), cfg.max_route_points)
+        np.testing.assert_array_equal(s.route.xy[i], route.xy)
+        assert not c.replan[i] and c.key_idx[i] == 0 and c.n_replans[i] == 1
+    # the disc turns missions 0-3 to the upper corridor; 4 did not see it
+    assert max(s.keys.xy[0, : s.keys.n_valid[0], 1]) > 5.0
+    assert max(s.keys.xy[4, : s.keys.n_valid[4], 1]) < 3.0
+    # 0, 1 and 2 share a cell and the disc: one search serves the three
+    same = [tuple(world_to_cell(sc.grid, np.float64(p))) for p in POSITIONS[:3]]
+    assert len(set(same)) == 1
+    info = rp.plans.cache_info()
+    assert (info.misses, info.hits) == (3, 2)
+    assert len(rp.events) == len(POSITIONS)
+
+
+def test_a_part_shares_its_replanners_memory(asked):
+    sc, cfg, carry, specs, options = asked
+    rp = Replanner.for_batch([sc.grid] * len(POSITIONS), options, cfg)
+    part = rp.part(1, 3)
+    sub = jax.tree.map(lambda a: np.array(a[1:3]), (carry, specs))
+    part(*sub)
+    rp(jax.tree.map(np.array, carry), jax.tree.map(np.array, specs))
+    assert part.plans is rp.plans
+    assert rp.plans.cache_info().misses == 3  # 1-2 planned once, in the part
+    assert [e[0] for e in rp.events[:2]] == [1, 2]  # the part's, by batch index
