@@ -26,6 +26,7 @@ is the training suite, plus::
     steps = 20
     batch_size = 8        # training missions per start and step
     starts = 3            # start 0: the paper's weights
+    init_box = [0.05, 1.0]  # the other starts: log-uniform draws in [low, high]^4
     seed = 0
     temperature = [1.0, 0.2]   # first and last step
     schedule = "geometric"     # constant | linear | geometric
@@ -111,6 +112,7 @@ _TUNE_KEYS = (
     "steps",
     "batch_size",
     "starts",
+    "init_box",
     "seed",
     "temperature",
     "schedule",
@@ -217,6 +219,17 @@ def parse_tune_study(data: dict, source="<dict>", base_dir=None, text="") -> Tun
         ctx.fail(
             "tune.temperature", temps, "must be [first, last], each in [1e-6, 1e6]"
         )
+    box = t.get("init_box", [d.init_low, d.init_high])
+    if not (
+        isinstance(box, list)
+        and len(box) == 2
+        and all(
+            isinstance(x, int | float) and not isinstance(x, bool) and 0 < x <= 1e6
+            for x in box
+        )
+        and box[0] <= box[1]
+    ):
+        ctx.fail("tune.init_box", box, "must be [low, high] with 0 < low <= high <= 1e6")
     for key, choices in (("schedule", SCHEDULES), ("param", PARAMS)):
         v = t.get(key, getattr(d, key))
         if v not in choices:
@@ -245,6 +258,8 @@ def parse_tune_study(data: dict, source="<dict>", base_dir=None, text="") -> Tun
         steps=ctx.integer(t, "tune.steps", d.steps, 1, hi=100_000),
         batch_size=ctx.integer(t, "tune.batch_size", d.batch_size, 1, hi=100_000),
         starts=ctx.integer(t, "tune.starts", d.starts, 1, hi=1024),
+        init_low=float(box[0]),
+        init_high=float(box[1]),
         seed=ctx.integer(t, "tune.seed", d.seed, 0, hi=2**63 - 1),
         temperature=(float(temps[0]), float(temps[1])),
         schedule=t.get("schedule", d.schedule),

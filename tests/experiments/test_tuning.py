@@ -18,6 +18,8 @@ import pytest
 
 from jaxnav.experiments.config import ScenarioError
 from jaxnav.experiments.tuning import REPORT_KEYS, parse_tune_study, run_tune
+from jaxnav.presets import PAPER_WEIGHTS
+from jaxnav.tune.search import initial_weights
 from tests.helpers import DATA, ROOM_ROWS
 
 TINY = str(DATA / "barn_tiny")  # three worlds in BARN's format
@@ -71,6 +73,9 @@ def _parse(tmp_path, data):
         ({"tune": {"optimizer": "adamm"}}, "tune.optimizer"),
         ({"tune": {"steps": 0}}, "tune.steps"),
         ({"tune": {"temperature": [1.0]}}, "tune.temperature"),
+        ({"tune": {"init_box": [0.0, 1.0]}}, "tune.init_box"),
+        ({"tune": {"init_box": [1.0, 0.5]}}, "tune.init_box"),
+        ({"tune": {"init_box": 0.5}}, "tune.init_box"),
         ({"tune": {"bogus": 1}}, "tune.bogus"),
         ({"tune": {"loss": {"time": -1.0}}}, "tune.loss.time"),
         ({"tune": {"planner": "none"}}, "tune.planner"),
@@ -88,6 +93,18 @@ def test_bad_tune_tables_are_refused_naming_the_key(tmp_path, patch, where):
         _parse(tmp_path, data)
 
 
+def test_the_starts_are_drawn_in_the_init_box(tmp_path):
+    data = {"suite": {"random": {"n": 1}}, "holdout": {"random": {"n": 1}},
+            "tune": {"starts": 200, "init_box": [0.01, 0.1]}}  # fmt: skip
+    settings = _parse(tmp_path, data).settings
+    w = initial_weights(settings, PAPER_WEIGHTS)
+    np.testing.assert_array_equal(w[0], PAPER_WEIGHTS)  # start 0: the paper's
+    assert w[1:].min() >= 0.01 and w[1:].max() <= 0.1
+    logs = np.log10(w[1:])  # log-uniform: about a quarter in each quarter decade
+    counts = np.histogram(logs, bins=4, range=(-2, -1))[0]
+    assert counts.min() > 0.15 * logs.size
+
+
 def test_holdout_takes_the_keys_of_suite(tmp_path):
     data = {
         "suite": {"random": {"n": 2, "seed": 3}},
@@ -102,6 +119,7 @@ def test_holdout_takes_the_keys_of_suite(tmp_path):
     assert st.holdout.barn.worlds == (0, 2) and st.holdout.barn.data == TINY
     assert st.settings.optimizer == "sgd" and st.settings.temperature == (0.3, 0.3)
     assert float(st.settings.loss.jerk) == 0.0
+    assert (st.settings.init_low, st.settings.init_high) == (0.05, 1.0)  # defaults
     with pytest.raises(ScenarioError, match=r"\[holdout\] section is missing"):
         _parse(tmp_path, {"suite": {"random": {"n": 1}}})
 
