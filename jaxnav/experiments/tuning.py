@@ -229,7 +229,9 @@ def parse_tune_study(data: dict, source="<dict>", base_dir=None, text="") -> Tun
         )
         and box[0] <= box[1]
     ):
-        ctx.fail("tune.init_box", box, "must be [low, high] with 0 < low <= high <= 1e6")
+        ctx.fail(
+            "tune.init_box", box, "must be [low, high] with 0 < low <= high <= 1e6"
+        )
     for key, choices in (("schedule", SCHEDULES), ("param", PARAMS)):
         v = t.get(key, getattr(d, key))
         if v not in choices:
