@@ -178,6 +178,18 @@ def _suite(ctx, table, where, base) -> Suite:
     return Suite(tuple(scen), tuple(refs), rnd, barn_suite)
 
 
+def _is_pair(value, ok) -> bool:
+    """Whether ``value`` is a list of two real numbers (not bools), each ``ok``."""
+    return (
+        isinstance(value, list)
+        and len(value) == 2
+        and all(
+            isinstance(x, int | float) and not isinstance(x, bool) and ok(x)
+            for x in value
+        )
+    )
+
+
 def parse_tune_study(data: dict, source="<dict>", base_dir=None, text="") -> TuneStudy:
     """Validate a tuning study given as a dict (the parsed TOML)."""
     from jaxnav.tune.closed_loop import LossWeights
@@ -208,27 +220,12 @@ def parse_tune_study(data: dict, source="<dict>", base_dir=None, text="") -> Tun
     temps = t.get("temperature", list(d.temperature))
     if isinstance(temps, int | float) and not isinstance(temps, bool):
         temps = [temps, temps]
-    if not (
-        isinstance(temps, list)
-        and len(temps) == 2
-        and all(
-            isinstance(x, int | float) and not isinstance(x, bool) and 1e-6 <= x <= 1e6
-            for x in temps
-        )
-    ):
+    if not _is_pair(temps, lambda x: 1e-6 <= x <= 1e6):
         ctx.fail(
             "tune.temperature", temps, "must be [first, last], each in [1e-6, 1e6]"
         )
     box = t.get("init_box", [d.init_low, d.init_high])
-    if not (
-        isinstance(box, list)
-        and len(box) == 2
-        and all(
-            isinstance(x, int | float) and not isinstance(x, bool) and 0 < x <= 1e6
-            for x in box
-        )
-        and box[0] <= box[1]
-    ):
+    if not (_is_pair(box, lambda x: 0 < x <= 1e6) and box[0] <= box[1]):
         ctx.fail(
             "tune.init_box", box, "must be [low, high] with 0 < low <= high <= 1e6"
         )
