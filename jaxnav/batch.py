@@ -26,8 +26,9 @@ config do). Axis order: weight settings, then robots.
   of its slice, no communication), the batch padded to a multiple of the device
   count, and to at least two missions per device, with missions that are done from
   the start and dropped again. With ``block=b`` the batch runs instead in
-  consecutive calls of ``b`` missions on every device (``b x devices`` a call, each
-  call until its own missions are done): every device then runs the same compiled
+  blocks of ``b`` missions on every device (``b x devices`` a call, each block
+  until its own missions are done; two blocks in flight, so that one's replanning
+  on the host overlaps the other's call): every device then runs the same compiled
   shape whatever the device count, so a mission's row is the same bit for bit on
   1 and on N devices. Without blocks it is not: XLA:CPU's fast math orders float
   operations by the per-device shape (2-4 of 1,000 random-suite rows differed in
@@ -52,7 +53,7 @@ from jaxnav.control import dwa
 from jaxnav.maps import clearance as _clearance
 from jaxnav.mission import loop
 from jaxnav.mission import spec as _spec
-from jaxnav.mission.chunks import run_chunks
+from jaxnav.mission.chunks import chunk_steps, run_together
 from jaxnav.types import (
     ClearanceMap,
     DWAConfig,
@@ -88,7 +89,7 @@ BATCH_AXIS = "batch"  # the mesh axis the batch of missions is sharded over
 # degenerate axis removed), and its rows differ from larger batches' in the last bit
 _MIN_PER_DEVICE = 2
 # [missions per device per call] of a blocked run on CPU. Measured on 2 cores (500
-# random-suite missions, one device, calls run one after another): blocks of 64,
+# random-suite missions, one device, one block at a time): blocks of 64,
 # 128 and 512 took 9.3, 9.2 and 9.1 s; each call stops when its own missions are
 # done. Changing it changes results' last bits, so sweeps record it.
 CPU_BLOCK = 128
@@ -262,10 +263,11 @@ def simulate_flat(
         mesh: shard the batch over this 1-D mesh of local devices
             (:func:`local_mesh`), padding ``B`` to a multiple of its size (at least
             two missions per device); ``None``: one device, unsharded.
-        block: run the batch in consecutive calls of ``block`` missions per device
-            (``min(block, B)``, at least 2; the last call padded with missions done
-            from the start), each call until its own missions are done; the rows
-            then do not depend on the device count (bit for bit on CPU).
+        block: run the batch in blocks of ``block`` missions per device
+            (``min(block, B)``, at least 2; the last padded with missions done
+            from the start), each until its own missions are done, two in flight
+            (:func:`~jaxnav.mission.chunks.run_together`); the rows then do not
+            depend on the device count (bit for bit on CPU).
             ``replanner`` must then offer ``part(lo, hi)``, as
             :class:`~jaxnav.mission.replan.Replanner` does. ``None``: one call.
 
@@ -290,6 +292,13 @@ def _simulate_one(specs, cmap, weights, cfg, per_robot_map, chunk, replanner,
                   size=None):  # fmt: skip
     """:func:`simulate_flat` on one device, unsharded, in one call (of ``size``
     missions: ``B`` padded with missions done from the start; default ``B``)."""
+    run = _one_run(specs, cmap, weights, cfg, per_robot_map, chunk, replanner, size)
+    return run_together([run])[0]
+
+
+def _one_run(specs, cmap, weights, cfg, per_robot_map, chunk, replanner, size):
+    """:func:`_simulate_one` as a run for :func:`~jaxnav.mission.chunks.
+    run_together` (a generator that returns its result)."""
     n = int(np.shape(specs.goal)[0])
     n_pad = 0 if size is None else size - n
     if n_pad:
@@ -302,7 +311,7 @@ def _simulate_one(specs, cmap, weights, cfg, per_robot_map, chunk, replanner,
     def advance(c, sp):
         return _advance_flat(c, sp, cmap, weights, cfg, chunk, per_robot_map)
 
-    carry, rows, steps_run = run_chunks(
+    carry, rows, steps_run = yield from chunk_steps(
         advance, carry, specs, cfg.max_steps, chunk, replanner
     )
     return _finish(carry, [first, *rows], cfg, steps_run, n)
@@ -405,6 +414,15 @@ def _simulate_sharded(specs, cmap, weights, cfg, per_robot_map, chunk, replanner
                       mesh, size):  # fmt: skip
     """:func:`simulate_flat` over ``mesh`` in one call of ``size`` missions (``B``
     padded with missions done from the start)."""
+    run = _sharded_run(specs, cmap, weights, cfg, per_robot_map, chunk, replanner,
+                       mesh, size)  # fmt: skip
+    return run_together([run])[0]
+
+
+def _sharded_run(specs, cmap, weights, cfg, per_robot_map, chunk, replanner, mesh,
+                 size):  # fmt: skip
+    """:func:`_simulate_sharded` as a run for :func:`~jaxnav.mission.chunks.
+    run_together`."""
     n = int(np.shape(specs.goal)[0])
     n_pad = size - n
     specs, cmap, weights = _pad_batch(specs, cmap, weights, n_pad, per_robot_map)
@@ -420,7 +438,7 @@ def _simulate_sharded(specs, cmap, weights, cfg, per_robot_map, chunk, replanner
     def advance(c, sp):  # a no-op put for arrays already there
         return advance_fn(*jax.device_put((c, sp), shard), cmap, weights)
 
-    carry, rows, steps_run = run_chunks(
+    carry, rows, steps_run = yield from chunk_steps(
         advance, carry, specs, cfg.max_steps, chunk, replanner
     )
     return _finish(carry, [first, *rows], cfg, steps_run, n)
@@ -436,28 +454,31 @@ def _done_from(carry, n: int):
 def _simulate_blocks(specs, cmap, weights, cfg, per_robot_map, chunk, replanner,
                      mesh, block):  # fmt: skip
     """:func:`simulate_flat` in consecutive calls of ``block_size`` missions per
-    device, each padded to the same shape."""
+    device, each padded to the same shape; two blocks in flight
+    (:func:`~jaxnav.mission.chunks.run_together`), so that one block's replanning
+    on the host overlaps the other's call on the devices."""
     n = int(np.shape(specs.goal)[0])
     n_dev = 1 if mesh is None else mesh.size
     per_call = block_size(n, block) * n_dev
-    parts, steps_run = [], 0
-    for lo in range(0, n, per_call):
-        hi = min(lo + per_call, n)
 
-        def part(tree, lo=lo, hi=hi):
-            return jax.tree.map(lambda a: np.asarray(a)[lo:hi], tree)
+    def runs():  # made as they start
+        for lo in range(0, n, per_call):
+            hi = min(lo + per_call, n)
 
-        rp = None if replanner is None else replanner.part(lo, hi)
-        sub = (part(specs), part(cmap) if per_robot_map else cmap, part(weights))
-        if mesh is None:
-            met, traj, steps = _simulate_one(*sub, cfg, per_robot_map, chunk, rp,
-                                             per_call)  # fmt: skip
-        else:
-            met, traj, steps = _simulate_sharded(*sub, cfg, per_robot_map, chunk, rp,
-                                                 mesh, per_call)  # fmt: skip
-        parts.append((met, traj))
-        steps_run = max(steps_run, steps)
+            def part(tree, lo=lo, hi=hi):
+                return jax.tree.map(lambda a: np.asarray(a)[lo:hi], tree)
+
+            rp = None if replanner is None else replanner.part(lo, hi)
+            sub = (part(specs), part(cmap) if per_robot_map else cmap, part(weights))
+            if mesh is None:
+                yield _one_run(*sub, cfg, per_robot_map, chunk, rp, per_call)
+            else:
+                yield _sharded_run(*sub, cfg, per_robot_map, chunk, rp, mesh,
+                                   per_call)  # fmt: skip
+
+    parts = run_together(runs())
     met = jax.tree.map(lambda *a: np.concatenate(a), *(p[0] for p in parts))
+    steps_run = max(p[2] for p in parts)
     return met, np.concatenate([p[1] for p in parts]), steps_run
 
 

@@ -5,14 +5,26 @@ replan the missions that ask between chunks.
 of ``chunk`` steps: one mission (:func:`jaxnav.mission.result.simulate`) or a
 vmapped batch (:func:`jaxnav.batch.simulate_flat`), so both take the same steps,
 replanning included. ``max_time`` is then a limit, not a cost.
+
+:func:`chunk_steps` is the same run as a generator that pauses after each call is
+dispatched, and :func:`run_together` drives several such runs in turn: JAX
+dispatches a call and returns at once, so one run's replanning on the host overlaps
+another run's call on the devices, which would otherwise wait. Each run takes the
+same calls as alone, so its results are the same, bit for bit.
 """
 
 from __future__ import annotations
 
+from collections.abc import Generator, Iterable
+
 import jax
 import numpy as np
 
-__all__ = ["run_chunks"]
+__all__ = ["run_chunks", "chunk_steps", "run_together", "IN_FLIGHT"]
+
+# runs in flight in :func:`run_together`: one computing while another's requests
+# are served; more would only hold more batches in memory
+IN_FLIGHT = 2
 
 
 def run_chunks(advance, carry, specs, max_steps: int, chunk: int, replanner=None):
@@ -33,17 +45,55 @@ def run_chunks(advance, carry, specs, max_steps: int, chunk: int, replanner=None
         ``(carry, rows, steps_run)``: the final carry, the NumPy rows of each
         chunk (time on the axis after the batch axes), and the steps executed.
     """
+    steps = chunk_steps(advance, carry, specs, max_steps, chunk, replanner)
+    return run_together([steps])[0]
+
+
+def chunk_steps(
+    advance, carry, specs, max_steps: int, chunk: int, replanner=None
+) -> Generator[None, None, tuple]:
+    """:func:`run_chunks` as a generator: it yields after dispatching each call of
+    ``advance`` (before waiting for its result) and returns what
+    :func:`run_chunks` returns (``StopIteration.value``; :func:`run_together`)."""
     batched = np.ndim(carry.steps) > 0
     rows, steps_run = [], 0
     while steps_run < max_steps:
         carry, part = advance(carry, specs)
         steps_run += chunk
+        yield  # the call runs; other runs dispatch theirs or replan meanwhile
         rows.append(np.asarray(part))
         if bool(np.all(np.asarray(carry.done))):
             break
         if replanner is not None and bool(np.any(np.asarray(carry.replan))):
             carry, specs = _replan(replanner, carry, specs, batched)
     return carry, rows, min(steps_run, max_steps)
+
+
+def run_together(runs: Iterable[Generator], in_flight: int = IN_FLIGHT) -> list:
+    """Drive generators (:func:`chunk_steps`, or generators that ``yield from`` it)
+    in turn, at most ``in_flight`` at a time, started in order as others finish
+    (a run's inputs are made when it starts: pass a lazy iterable to keep fewer in
+    memory). Returns their return values, in the order of ``runs``."""
+    pending = iter(enumerate(runs))
+    results: dict[int, object] = {}
+    active: list[tuple[int, Generator]] = []
+
+    def start():
+        for item in pending:
+            active.append(item)
+            return
+
+    for _ in range(max(in_flight, 1)):
+        start()
+    while active:
+        for item in list(active):
+            try:
+                next(item[1])
+            except StopIteration as stop:
+                results[item[0]] = stop.value
+                active.remove(item)
+                start()
+    return [results[i] for i in range(len(results))]
 
 
 def _replan(replanner, carry, specs, batched: bool):

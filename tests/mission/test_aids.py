@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+import jax
 import numpy as np
 import pytest
 
@@ -123,6 +124,19 @@ def test_batched_missions_equal_single_missions_with_replanning_on(detour):
     events = [e[0] for e in blocked_replanner.events]
     assert sorted(set(events)) == [0, 2]
     assert len(events) == int(b_met.n_replans.sum())
+    # the two blocks ran in flight together; each alone gives the same rows, bit
+    # for bit (mission 2's block is padded to two missions either way)
+    shape = tuple(max(c.field.shape[i] for c in cmaps) for i in (0, 1))
+    for lo, hi in ((0, 2), (2, 3)):
+        alone = batch.simulate_list(
+            specs[lo:hi], cmaps[lo:hi], weights[lo:hi], cfg, chunk=200,
+            replanner=Replanner.for_batch(grids[lo:hi], options[lo:hi], cfg),
+            block=2, shape=shape,
+        )  # fmt: skip
+        np.testing.assert_array_equal(alone[1], b_traj[lo:hi])
+        for a, b in zip(jax.tree.leaves(alone[0]), jax.tree.leaves(b_met),
+                        strict=True):  # fmt: skip
+            np.testing.assert_array_equal(a, b[lo:hi])
 
 
 # ------------------------------------------------------------------ failure classes
