@@ -15,6 +15,8 @@ warm, the study's first chunk again on its own. Reported per device count:
   sweep's wall time) beside the single-batch closed-loop rate (the same count for
   the one chunk, over its time): the target is >= 80 %;
 * the peak RSS of the process (``getrusage``) and the memory model's estimate;
+* the cores the sweep kept busy (process CPU time over wall time): what a second
+  device can add is bounded by the cores one leaves idle;
 * whether the results table equals the 1-device one (bit for bit);
 * the machine's 15-minute load average at the end (other processes compete).
 
@@ -73,6 +75,12 @@ def study_dict(size: str) -> dict:
     }
 
 
+def _cpu_s() -> float:
+    """[s] this process's CPU time, user and system, all threads."""
+    t = os.times()
+    return t.user + t.system
+
+
 def child(size: str, out: str, result: str) -> None:
     """One device count: the sweep, then its first chunk alone (warm)."""
     import jax
@@ -83,9 +91,9 @@ def child(size: str, out: str, result: str) -> None:
     from jaxnav.experiments import sweep
 
     st = study_mod.parse_study(study_dict(size), source=f"bench-{size}")
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), _cpu_s()
     res = sweep.run_study(st, out, progress=False, memory_budget=None, fresh=True)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, _cpu_s() - cpu0
     steps = int(res.table["steps"].sum())
     # the single batch: the first chunk again, compiled and warm
     cases = sweep.study_cases(st)
@@ -107,6 +115,7 @@ def child(size: str, out: str, result: str) -> None:
         "wall_s": wall,
         "robot_steps": steps,
         "sweep_steps_per_s": steps / wall,
+        "sweep_cores_busy": cpu / wall,  # process CPU time over wall time
         "batch_missions": len(first),
         "batch_wall_s": batch_wall,
         "batch_steps_per_s": batch_steps / batch_wall,
@@ -151,13 +160,15 @@ def main():
     base = rows[0]["sweep_steps_per_s"]
     head = (f"{'devices':>7} {'missions':>9} {'wall s':>8} {'sweep steps/s':>14} "
             f"{'batch steps/s':>14} {'sweep/batch':>11} {'vs 1 dev':>8} "
-            f"{'peak RSS':>9} {'estimate':>9} {'same rows':>9}")  # fmt: skip
+            f"{'cores busy':>10} {'peak RSS':>9} {'estimate':>9} "
+            f"{'same rows':>9}")  # fmt: skip
     print(head)
     for r in rows:
         r["speedup"] = r["sweep_steps_per_s"] / base
         print(f"{r['devices']:>7} {r['missions']:>9,} {r['wall_s']:>8.1f} "
               f"{r['sweep_steps_per_s']:>14,.0f} {r['batch_steps_per_s']:>14,.0f} "
               f"{r['sweep_over_batch']:>10.0%} {r['speedup']:>7.2f}x "
+              f"{r['sweep_cores_busy']:>10.2f} "
               f"{r['peak_rss_mb']:>6.0f} MB {r['estimate_mb']:>6.0f} MB "
               f"{str(r['table_equals_first']):>9}")  # fmt: skip
     if args.json:
