@@ -453,8 +453,8 @@ def _done_from(carry, n: int):
 
 def _simulate_blocks(specs, cmap, weights, cfg, per_robot_map, chunk, replanner,
                      mesh, block):  # fmt: skip
-    """:func:`simulate_flat` in consecutive calls of ``block_size`` missions per
-    device, each padded to the same shape; two blocks in flight
+    """:func:`simulate_flat` in blocks of ``block_size`` missions per device, each
+    padded to the same shape and run until its own missions are done; two in flight
     (:func:`~jaxnav.mission.chunks.run_together`), so that one block's replanning
     on the host overlaps the other's call on the devices."""
     n = int(np.shape(specs.goal)[0])

@@ -79,20 +79,28 @@ def run_together(runs: Iterable[Generator], in_flight: int = IN_FLIGHT) -> list:
     active: list[tuple[int, Generator]] = []
 
     def start():
-        for item in pending:
+        item = next(pending, None)
+        if item is not None:
             active.append(item)
-            return
+        return item
+
+    def step(item):
+        # a run that ends is replaced at once, and the new one dispatches its
+        # first call before the other runs' host work, so the devices keep a call
+        while item is not None:
+            try:
+                next(item[1])
+                return
+            except StopIteration as stop:
+                results[item[0]] = stop.value
+                active.remove(item)
+                item = start()
 
     for _ in range(max(in_flight, 1)):
         start()
     while active:
         for item in list(active):
-            try:
-                next(item[1])
-            except StopIteration as stop:
-                results[item[0]] = stop.value
-                active.remove(item)
-                start()
+            step(item)
     return [results[i] for i in range(len(results))]
 
 

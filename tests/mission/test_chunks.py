@@ -38,6 +38,8 @@ def test_runs_take_turns_and_return_in_order(in_flight):
     assert most == min(in_flight, len(lengths))
     if in_flight >= 2:  # a's host work waits until b has dispatched its call
         assert log.index(("b", "dispatch", 0)) < log.index(("a", "host", 0))
+        if in_flight == 2:  # b ends; c takes its place and dispatches before a's
+            assert log.index(("c", "dispatch", 0)) < log.index(("a", "host", 1))
     else:  # one at a time: a finishes before b starts
         assert log.index(("a", "host", 2)) < log.index(("b", "start"))
 
