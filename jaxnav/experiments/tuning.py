@@ -32,6 +32,8 @@ is the training suite, plus::
     schedule = "geometric"     # constant | linear | geometric
     param = "log"         # log | softplus
     clip = 1.0            # per-start gradient norm bound (0: none)
+    mission_clip = 0.0    # per-mission gradient norm bound before the minibatch
+                          #   mean (0: none; jaxnav.tune.search)
     checkpoint_every = 5  # steps
     select_every = 6      # also judge each start's weights every 6 steps (0: only
                           #   the final ones); the best on the training suite wins
@@ -118,6 +120,7 @@ _TUNE_KEYS = (
     "schedule",
     "param",
     "clip",
+    "mission_clip",
     "checkpoint_every",
     "select_every",
     "loss",
@@ -264,6 +267,9 @@ def parse_tune_study(data: dict, source="<dict>", base_dir=None, text="") -> Tun
         schedule=t.get("schedule", d.schedule),
         param=t.get("param", d.param),
         clip=ctx.number(t, "tune", "clip", d.clip, Range(0.0, 1e6)),
+        mission_clip=ctx.number(
+            t, "tune", "mission_clip", d.mission_clip, Range(0.0, 1e6)
+        ),
         checkpoint_every=ctx.integer(
             t, "tune.checkpoint_every", d.checkpoint_every, 1, hi=100_000
         ),

@@ -8,6 +8,13 @@ call of :func:`jaxnav.tune.closed_loop.loop_loss` (starts x missions, vmapped), 
 applies one optax update to the stacked ``[starts, 4]`` parameters (elementwise
 optimisers keep the starts independent; the gradient is clipped per start).
 
+``mission_clip`` bounds each mission's own gradient (in the unconstrained
+parameters' units) before the minibatch mean. A closed loop is chaotic near a
+contact or a recovery: there a mission's pathwise gradient can be 10^5 times the
+median one and points anywhere, so without the bound a few such missions set the
+direction of the whole step (``docs/notes.md``, "Gradients that one mission
+decides"). With it each mission moves the step by at most ``mission_clip / k``.
+
 Weights stay positive through a fixed map of unconstrained parameters
 (:func:`from_raw`): ``"log"`` (``w = exp(r)``, the default: the DWA's argmax and the
 soft selection ignore the weights' overall scale, and in log space that scale is one
@@ -73,6 +80,7 @@ class TuneSettings:
     schedule: str = "geometric"
     param: str = "log"
     clip: float = 1.0  # per-start gradient norm bound (0: none)
+    mission_clip: float = 0.0  # per-mission gradient bound, before the mean (0: none)
     checkpoint_every: int = 5
     select_every: int = 0  # also judge every start's weights every this many steps
     init_low: float = 0.05  # the random starts' box (log-uniform)
@@ -362,7 +370,9 @@ def training_objective(groups, settings: TuneSettings):
         idx = minibatch(settings, step, sizes)
         s, k = len(w), len(idx)
         loss, grad = np.zeros(s), np.zeros((s, 4))
-        spent, ok, clipped, dropped = 0, 0, 0, 0
+        spent, ok, clipped, dropped, bounded = 0, 0, 0, 0, 0
+        # d weights / d raw of each start: the bound is in the raw units
+        dw = from_raw(to_raw(w, settings.param), settings.param)[1]
         for gi, g in enumerate(groups):
             local = idx[(idx >= offsets[gi]) & (idx < offsets[gi + 1])] - offsets[gi]
             if not len(local):
@@ -374,12 +384,22 @@ def training_objective(groups, settings: TuneSettings):
                             scale=np.full(s * m, 1.0 / k))  # fmt: skip
             loss += res.loss.reshape(s, m).sum(axis=1) / k
             gw = np.stack([np.asarray(x) for x in res.grad], -1).reshape(s, m, 4)
+            if settings.mission_clip > 0:
+                bound = settings.mission_clip
+                own = np.linalg.norm(gw * k * dw[:, None, :], axis=-1, keepdims=True)
+                gw = gw * np.minimum(1.0, bound / np.maximum(own, 1e-30))
+                bounded += int((own > bound).sum())
             grad += gw.sum(axis=1)
             spent += robot_steps(res.steps, grad=True)
             ok += int(res.success.sum())
             clipped += int((res.clipped > 0).sum())
             dropped += int(res.dropped.sum())
-        info = {"soft_success": ok / (s * k), "clipped": clipped, "dropped": dropped}
+        info = {
+            "soft_success": ok / (s * k),
+            "clipped": clipped,
+            "dropped": dropped,
+            "mission_clipped": bounded,
+        }
         return loss, grad, spent, info
 
     return objective

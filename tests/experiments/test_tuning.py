@@ -78,6 +78,7 @@ def _parse(tmp_path, data):
         ({"tune": {"init_box": 0.5}}, "tune.init_box"),
         ({"tune": {"bogus": 1}}, "tune.bogus"),
         ({"tune": {"loss": {"time": -1.0}}}, "tune.loss.time"),
+        ({"tune": {"mission_clip": -1.0}}, "tune.mission_clip"),
         ({"tune": {"planner": "none"}}, "tune.planner"),
         ({"holdout": {"barn": {"data": TINY, "range": [0, 3]}}}, "holdout.barn.range"),
         ({"holdout": {"barn": {"data": TINY, "worlds": [400]}}}, "holdout.barn.worlds"),

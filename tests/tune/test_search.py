@@ -105,3 +105,36 @@ def test_the_same_seed_gives_the_same_tuned_weights_on_the_closed_loop():
     np.testing.assert_array_equal(a.raw, b.raw)
     assert not np.allclose(a.raw, search.to_raw(PAPER_W[None]))  # it moved
     assert a.robot_steps > 0
+
+
+@pytest.mark.parametrize("param", search.PARAMS)
+def test_mission_clip_bounds_each_missions_gradient_before_the_mean(param):
+    # reference: the minibatch's per-mission gradients (scale 1), each bounded by
+    # hand in the raw parameters' units, then averaged
+    from jaxnav.tune.closed_loop import loop_loss
+    from jaxnav.types import Weights
+
+    g = room_group()
+    s0 = TuneSettings(starts=1, batch_size=3, seed=1, param=param)
+    idx = search.minibatch(s0, 0, [g.n])
+    k = len(idx)
+    w = PAPER_W[None]
+    ws = Weights(*np.repeat(np.float32(w), k, axis=0).T)
+    res = loop_loss(g.take(idx), ws, s0.loss, 1.0, scale=np.ones(k, np.float32))
+    own = np.stack([np.asarray(x) for x in res.grad], -1)  # f[k, 4] per mission
+    dw = search.from_raw(search.to_raw(w, param), param)[1]
+    norms = np.linalg.norm(own * dw, axis=-1)
+    assert np.ptp(norms) > 0
+    bound = float(np.mean(np.sort(norms)[:2]))  # bounds all but the smallest
+    scale = np.minimum(1.0, bound / norms)
+    want = (own * scale[:, None]).sum(0) / k
+
+    free = search.training_objective([g], s0)(w, 1.0, 0)
+    s1 = TuneSettings(starts=1, batch_size=3, seed=1, param=param, mission_clip=bound)
+    loss, grad, spent, info = search.training_objective([g], s1)(w, 1.0, 0)
+    np.testing.assert_allclose(grad[0], want, rtol=1e-5, atol=1e-9)
+    np.testing.assert_allclose(free[1][0], own.sum(0) / k, rtol=1e-5, atol=1e-9)
+    assert info["mission_clipped"] == int((norms > bound).sum()) >= 1
+    assert free[3]["mission_clipped"] == 0
+    np.testing.assert_array_equal(loss, free[0])  # the loss is not touched
+    assert spent == free[2]
