@@ -14,6 +14,8 @@ contact or a recovery: there a mission's pathwise gradient can be 10^5 times the
 median one and points anywhere, so without the bound a few such missions set the
 direction of the whole step (``docs/notes.md``, "Gradients that one mission
 decides"). With it each mission moves the step by at most ``mission_clip / k``.
+Measured on tune_robust.toml it made the tuned weights worse (README): those
+missions near a contact also carry the collision signal. Off by default.
 
 Weights stay positive through a fixed map of unconstrained parameters
 (:func:`from_raw`): ``"log"`` (``w = exp(r)``, the default: the DWA's argmax and the
