@@ -429,9 +429,9 @@ def _add_tune(subparsers) -> None:
     )
 
 
-def _vs_paper(vs: dict) -> str:
+def _vs_paper(vs: dict, other: str = "paper") -> str:
     """``"  vs paper +a/-b (p 0.50), time x0.95 [0.92, 0.98]"``."""
-    text = f"  vs paper +{vs['only_a']}/-{vs['only_b']} (p {vs['mcnemar_p']:.2f})"
+    text = f"  vs {other} +{vs['only_a']}/-{vs['only_b']} (p {vs['mcnemar_p']:.2f})"
     if vs["time_ratio"] is not None:
         lo, hi = vs["time_ratio_ci95"]
         text += f", time x{vs['time_ratio']:.3f} [{lo:.3f}, {hi:.3f}]"
@@ -459,6 +459,9 @@ def _cmd_tune(args) -> int:
                   f"{r['collision']:.3f}  time "
                   + (f"{t:.1f} s" if t is not None else "-")
                   + (_vs_paper(vs) if vs else ""))  # fmt: skip
+    best = report.get("best_black_box")
+    if best:
+        print("  tuned" + _vs_paper(report["paired_tuned_vs"][best], best))
     print(f"wrote {os.path.join(args.out, 'report.json')}, tuned.toml, loss.csv")
     return 0
 

@@ -64,7 +64,10 @@ over the successes), ``budget_robot_steps``, and ``paired_vs_paper``: each metho
 against the paper's weights mission by mission on the hold-out
 (:func:`jaxnav.tune.evaluation.paired`: the missions only one of them solves with
 McNemar's exact p, and the ratio of the mean times to goal on the missions both
-solve with a bootstrap 95 % interval).
+solve with a bootstrap 95 % interval); ``paired_tuned_vs``: the same with the tuned
+weights against each other method (``only_a``: the missions only the tuned weights
+solve), and ``best_black_box``: the baseline most successful on the hold-out
+(``null`` without ``--baselines``; the first in the order above on ties).
 
 Budget: robot-steps (:mod:`jaxnav.tune.closed_loop`): every simulated mission step
 until the mission ended counts once, a gradient evaluation's steps count
@@ -595,6 +598,15 @@ def run_tune(
             for k, o in by_key.items()
             if k != "paper"
         }
+        # target 1 of the benchmark: the tuned weights against every other method
+        mine = by_key["tuned"]
+        tuned_vs = {
+            k: paired(mine.success, mine.time_s, o.success, o.time_s)
+            for k, o in by_key.items()
+            if k != "tuned"
+        }
+        boxes = [k for k in REPORT_KEYS if k.endswith("_best") and k in by_key]
+        best = max(boxes, key=lambda k: results[k]["success"]) if boxes else None
         common = {
             "missions": vs_paper["tuned"]["common"],
             "tuned_time_to_goal": vs_paper["tuned"]["time_a"],
@@ -609,6 +621,8 @@ def run_tune(
             "holdout_names": [n for g in hold for n in g.names],
             "tuned_vs_paper_common_successes": common,
             "paired_vs_paper": vs_paper,
+            "paired_tuned_vs": tuned_vs,
+            "best_black_box": best,
             "train_missions": int(sum(g.n for g in train)),
             "budget_definition": "mission steps until each mission ended; gradient "
             "evaluations count their forward steps 3x",

@@ -161,6 +161,15 @@ def test_a_whole_run_writes_every_result(tmp_path):
             assert vs["only_a"] == int(np.sum(mine & ~base))
             assert vs["only_b"] == int(np.sum(base & ~mine))
             assert vs["common"] == int(np.sum(mine & base))
+    tuned = np.array(report["tuned"]["per_mission"]["success"])
+    for key, vs in report["paired_tuned_vs"].items():  # the tuned against each
+        other = np.array(report[key]["per_mission"]["success"])
+        assert vs["only_a"] == int(np.sum(tuned & ~other))
+        assert vs["only_b"] == int(np.sum(other & ~tuned))
+    ran = [k for k in REPORT_KEYS if k.endswith("_best") and "success" in report[k]]
+    assert set(report["paired_tuned_vs"]) == {"paper", *ran}
+    best = report["best_black_box"]
+    assert report[best]["success"] == max(report[k]["success"] for k in ran)
     weights = tomllib.loads((out / "tuned.toml").read_text())["weights"]
     sc = parse_scenario(
         {
