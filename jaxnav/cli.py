@@ -429,8 +429,9 @@ def _add_tune(subparsers) -> None:
     )
 
 
-def _vs_paper(vs: dict, other: str = "paper") -> str:
-    """``"  vs paper +a/-b (p 0.50), time x0.95 [0.92, 0.98]"``."""
+def _vs(vs: dict, other: str = "paper") -> str:
+    """``"  vs paper +a/-b (p 0.50), time x0.95 [0.92, 0.98]"`` (a paired comparison
+    against ``other``)."""
     text = f"  vs {other} +{vs['only_a']}/-{vs['only_b']} (p {vs['mcnemar_p']:.2f})"
     if vs["time_ratio"] is not None:
         lo, hi = vs["time_ratio_ci95"]
@@ -458,10 +459,10 @@ def _cmd_tune(args) -> int:
             print(f"  {key:12} success {r['success']:.3f}  collision "
                   f"{r['collision']:.3f}  time "
                   + (f"{t:.1f} s" if t is not None else "-")
-                  + (_vs_paper(vs) if vs else ""))  # fmt: skip
+                  + (_vs(vs) if vs else ""))  # fmt: skip
     best = report.get("best_black_box")
     if best:
-        print("  tuned" + _vs_paper(report["paired_tuned_vs"][best], best))
+        print("  tuned" + _vs(report["paired_tuned_vs"][best], best))
     print(f"wrote {os.path.join(args.out, 'report.json')}, tuned.toml, loss.csv")
     return 0
 

@@ -204,11 +204,14 @@ def init_state(settings: TuneSettings, first) -> TuneState:
     return TuneState(0, raw, opt.init(jnp.asarray(raw, jnp.float32)), [], 0, [])
 
 
-def _clip(g: np.ndarray, bound: float) -> np.ndarray:
-    if bound <= 0:
-        return g
+def _shrink(g: np.ndarray, bound: float) -> np.ndarray:
+    """f[..., 1]: the factor that bounds each row of ``g`` f[..., 4] to ``bound``."""
     norm = np.linalg.norm(g, axis=-1, keepdims=True)
-    return g * np.minimum(1.0, bound / np.maximum(norm, 1e-30))
+    return np.minimum(1.0, bound / np.maximum(norm, 1e-30))
+
+
+def _clip(g: np.ndarray, bound: float) -> np.ndarray:
+    return g if bound <= 0 else g * _shrink(g, bound)
 
 
 def tune_step(state: TuneState, settings: TuneSettings, objective) -> TuneState:
@@ -386,11 +389,10 @@ def training_objective(groups, settings: TuneSettings):
                             scale=np.full(s * m, 1.0 / k))  # fmt: skip
             loss += res.loss.reshape(s, m).sum(axis=1) / k
             gw = np.stack([np.asarray(x) for x in res.grad], -1).reshape(s, m, 4)
-            if settings.mission_clip > 0:
-                bound = settings.mission_clip
-                own = np.linalg.norm(gw * k * dw[:, None, :], axis=-1, keepdims=True)
-                gw = gw * np.minimum(1.0, bound / np.maximum(own, 1e-30))
-                bounded += int((own > bound).sum())
+            if settings.mission_clip > 0:  # each mission's own gradient, raw units
+                f = _shrink(gw * k * dw[:, None, :], settings.mission_clip)
+                gw = gw * f
+                bounded += int((f < 1.0).sum())
             grad += gw.sum(axis=1)
             spent += robot_steps(res.steps, grad=True)
             ok += int(res.success.sum())
