@@ -36,6 +36,7 @@ __all__ = [
     "clearance_along",
     "select_control",
     "soft_select",
+    "straight_through",
 ]
 
 Array = Any
@@ -389,3 +390,28 @@ def soft_select(info: DWAInfo, vel, temperature):
     logits = jnp.where(adm, centred / scale, -1e30)
     p = jax.nn.softmax(logits)
     return jnp.where(info.any_admissible, p @ info.vels, vel)
+
+
+@jax.custom_jvp
+def straight_through(hard, soft):
+    """``hard`` in the forward pass, ``soft``'s derivative in the backward pass.
+
+    The straight-through estimator of the DWA's choice: the loop drives the argmax
+    command (so its trajectory, collisions and arrivals are the hard DWA's) while
+    the gradient is that of the softmax expectation (:func:`soft_select`) at the
+    same state. It is biased: the argmax is piecewise constant in the weights, and
+    this takes the soft choice's slope in its place.
+
+    Args:
+        hard: f32[2] the DWA's command.
+        soft: f32[2] :func:`soft_select`'s command at the same state.
+
+    Returns:
+        ``hard``, exactly.
+    """
+    return hard
+
+
+@straight_through.defjvp
+def _straight_through_jvp(primals, tangents):
+    return primals[0], tangents[1]

@@ -34,6 +34,8 @@ is the training suite, plus::
     clip = 1.0            # per-start gradient norm bound (0: none)
     mission_clip = 0.0    # per-mission gradient norm bound before the minibatch
                           #   mean (0: none; jaxnav.tune.search)
+    estimator = "soft"    # soft | straight_through (drive the hard DWA, take
+                          #   the soft selection's gradient; jaxnav.tune.search)
     checkpoint_every = 5  # steps
     select_every = 6      # also judge each start's weights every 6 steps (0: only
                           #   the final ones); the best on the training suite wins
@@ -124,6 +126,7 @@ _TUNE_KEYS = (
     "param",
     "clip",
     "mission_clip",
+    "estimator",
     "checkpoint_every",
     "select_every",
     "loss",
@@ -199,7 +202,13 @@ def _is_pair(value, ok) -> bool:
 def parse_tune_study(data: dict, source="<dict>", base_dir=None, text="") -> TuneStudy:
     """Validate a tuning study given as a dict (the parsed TOML)."""
     from jaxnav.tune.closed_loop import LossWeights
-    from jaxnav.tune.search import PARAMS, SCHEDULES, TuneSettings, make_optimizer
+    from jaxnav.tune.search import (
+        ESTIMATORS,
+        PARAMS,
+        SCHEDULES,
+        TuneSettings,
+        make_optimizer,
+    )
 
     ctx = Validator(source)
     ctx.table(data, "", ("suite", "holdout", "tune"))
@@ -235,7 +244,11 @@ def parse_tune_study(data: dict, source="<dict>", base_dir=None, text="") -> Tun
         ctx.fail(
             "tune.init_box", box, "must be [low, high] with 0 < low <= high <= 1e6"
         )
-    for key, choices in (("schedule", SCHEDULES), ("param", PARAMS)):
+    for key, choices in (
+        ("schedule", SCHEDULES),
+        ("param", PARAMS),
+        ("estimator", ESTIMATORS),
+    ):
         v = t.get(key, getattr(d, key))
         if v not in choices:
             ctx.fail(f"tune.{key}", v, f"must be one of {choices}")
@@ -273,6 +286,7 @@ def parse_tune_study(data: dict, source="<dict>", base_dir=None, text="") -> Tun
         mission_clip=ctx.number(
             t, "tune", "mission_clip", d.mission_clip, Range(0.0, 1e6)
         ),
+        estimator=t.get("estimator", d.estimator),
         checkpoint_every=ctx.integer(
             t, "tune.checkpoint_every", d.checkpoint_every, 1, hi=100_000
         ),

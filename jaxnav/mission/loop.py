@@ -318,7 +318,8 @@ def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg):
     # 4. control: the DWA, or the command of a recovery mode
     vel, info = dwa.select_control(c.state, target, seen, cmap, weights, robot, cfg.dwa)
     if cfg.soft:
-        vel = dwa.soft_select(info, vel, prm.temperature)
+        soft = dwa.soft_select(info, vel, prm.temperature)
+        vel = dwa.straight_through(vel, soft) if cfg.straight_through else soft
     err = _heading_error(c.state, target)
     stalled = (c.steps - c.last_progress).astype(jnp.float32) * dt >= aids.replan_time
     wait = help_.wait_needed(pos, target, seen.xy, vel_now, seen.radius, visible, need)

@@ -94,6 +94,9 @@ class MissionConfig:
             (:func:`jaxnav.control.dwa.soft_select`, ``MissionParams.temperature``)
             instead of the DWA's argmax: the loop is then differentiable in the
             weights (between its discrete events), for tuning.
+        straight_through: with ``soft``, drive the argmax command and take the
+            soft command's gradient (:func:`jaxnav.control.dwa.straight_through`):
+            the trajectory is the hard DWA's.
     """
 
     dwa: DWAConfig = field(default_factory=paper_config)
@@ -103,6 +106,7 @@ class MissionConfig:
     max_route_points: int = 256
     soft: bool = False
     max_discs: int = 4
+    straight_through: bool = False
 
     def __post_init__(self):
         if (

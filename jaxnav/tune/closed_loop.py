@@ -357,6 +357,7 @@ def loop_loss(
     chunk: int = CHUNK,
     replan: bool = True,
     remat: bool = True,
+    straight_through: bool = False,
 ) -> LoopLoss:
     """The closed-loop loss of a batch of missions, and its gradient.
 
@@ -374,13 +375,16 @@ def loop_loss(
         replan: serve replanning requests between chunks (as the hard runs do).
         remat: rematerialise every step in the backward pass (``jax.checkpoint``;
             else a chunk's backward pass keeps all its steps' intermediates).
+        straight_through: drive the hard DWA's argmax and take the soft
+            selection's gradient (:func:`jaxnav.control.dwa.straight_through`), so
+            the loss is the hard trajectory's; else drive the soft selection.
 
     Returns:
         A :class:`LoopLoss` (the forward pass stops once every mission is done).
     """
     from jaxnav.mission.replan import Replanner  # NumPy side
 
-    cfg = replace(group.cfg, soft=True)
+    cfg = replace(group.cfg, soft=True, straight_through=straight_through)
     n = group.n
     specs = group.specs._replace(
         params=group.specs.params._replace(

@@ -17,6 +17,13 @@ decides"). With it each mission moves the step by at most ``mission_clip / k``.
 Measured on tune_robust.toml it made the tuned weights worse (README): those
 missions near a contact also carry the collision signal. Off by default.
 
+``estimator = "straight_through"`` drives the hard DWA's argmax in the loss's
+forward pass and takes the soft selection's gradient in its backward pass
+(:func:`jaxnav.control.dwa.straight_through`): the loss is then that of the
+trajectories the hard DWA drives. Measured on tune_spread's training suite, its
+direction agrees with the soft loop's and its per-mission gradients are larger still
+(``docs/notes.md``, "The straight-through estimator").
+
 Weights stay positive through a fixed map of unconstrained parameters
 (:func:`from_raw`): ``"log"`` (``w = exp(r)``, the default: the DWA's argmax and the
 soft selection ignore the weights' overall scale, and in log space that scale is one
@@ -43,6 +50,7 @@ from jaxnav.tune.closed_loop import LossWeights, loop_loss, robot_steps
 from jaxnav.types import Weights
 
 __all__ = [
+    "ESTIMATORS",
     "PARAMS",
     "SCHEDULES",
     "TuneSettings",
@@ -64,6 +72,7 @@ __all__ = [
 ]
 
 PARAMS = ("log", "softplus")
+ESTIMATORS = ("soft", "straight_through")
 SCHEDULES = ("constant", "linear", "geometric")
 _MIN = 1e-4  # weights below this start at it
 
@@ -83,6 +92,7 @@ class TuneSettings:
     param: str = "log"
     clip: float = 1.0  # per-start gradient norm bound (0: none)
     mission_clip: float = 0.0  # per-mission gradient bound, before the mean (0: none)
+    estimator: str = "soft"  # the loop's command: soft, or hard with the soft gradient
     checkpoint_every: int = 5
     select_every: int = 0  # also judge every start's weights every this many steps
     init_low: float = 0.05  # the random starts' box (log-uniform)
@@ -94,6 +104,8 @@ class TuneSettings:
             raise ValueError(f"TuneSettings.param must be one of {PARAMS}")
         if self.schedule not in SCHEDULES:
             raise ValueError(f"TuneSettings.schedule must be one of {SCHEDULES}")
+        if self.estimator not in ESTIMATORS:
+            raise ValueError(f"TuneSettings.estimator must be one of {ESTIMATORS}")
         make_optimizer(self.optimizer, self.learning_rate)  # checks the name
 
     def to_dict(self) -> dict:
@@ -370,6 +382,7 @@ def training_objective(groups, settings: TuneSettings):
     """
     sizes = [g.n for g in groups]
     offsets = np.cumsum([0] + sizes)
+    ste = settings.estimator == "straight_through"
 
     def objective(w, temperature, step):
         idx = minibatch(settings, step, sizes)
@@ -386,7 +399,8 @@ def training_objective(groups, settings: TuneSettings):
             sub = g.take(np.tile(local, s))  # start-major: [S * m]
             ws = Weights(*np.repeat(np.float32(w), m, axis=0).T)
             res = loop_loss(sub, ws, settings.loss, temperature,
-                            scale=np.full(s * m, 1.0 / k))  # fmt: skip
+                            scale=np.full(s * m, 1.0 / k),
+                            straight_through=ste)  # fmt: skip
             loss += res.loss.reshape(s, m).sum(axis=1) / k
             gw = np.stack([np.asarray(x) for x in res.grad], -1).reshape(s, m, 4)
             if settings.mission_clip > 0:  # each mission's own gradient, raw units

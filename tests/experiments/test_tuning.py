@@ -79,6 +79,7 @@ def _parse(tmp_path, data):
         ({"tune": {"bogus": 1}}, "tune.bogus"),
         ({"tune": {"loss": {"time": -1.0}}}, "tune.loss.time"),
         ({"tune": {"mission_clip": -1.0}}, "tune.mission_clip"),
+        ({"tune": {"estimator": "hard"}}, "tune.estimator"),
         ({"tune": {"planner": "none"}}, "tune.planner"),
         ({"holdout": {"barn": {"data": TINY, "range": [0, 3]}}}, "holdout.barn.range"),
         ({"holdout": {"barn": {"data": TINY, "worlds": [400]}}}, "holdout.barn.worlds"),
@@ -92,6 +93,13 @@ def test_bad_tune_tables_are_refused_naming_the_key(tmp_path, patch, where):
         data[k] = {**data.get(k, {}), **v}
     with pytest.raises(ScenarioError, match=where.replace(".", r"\.")):
         _parse(tmp_path, data)
+
+
+def test_the_estimator_is_read_and_defaults_to_soft(tmp_path):
+    data = {"suite": {"random": {"n": 1}}, "holdout": {"random": {"n": 1}}}
+    assert _parse(tmp_path, data).settings.estimator == "soft"
+    data["tune"] = {"estimator": "straight_through"}
+    assert _parse(tmp_path, data).settings.estimator == "straight_through"
 
 
 def test_the_starts_are_drawn_in_the_init_box(tmp_path):

@@ -12,7 +12,7 @@ import pytest
 
 from jaxnav.tune import closed_loop
 from jaxnav.tune.closed_loop import LossWeights, loop_loss
-from jaxnav.types import State, Weights
+from jaxnav.types import Obstacles, State, Weights
 from tests.tune.cases import LOOP_CFG, PAPER_W, as_dtype, room_group, weights_rows
 
 
@@ -148,3 +148,65 @@ def test_a_chunk_boundary_bounds_the_state_cotangent_and_drops_what_is_not_finit
     res = loop_loss(room_group(), weights_rows(PAPER_W, room_group().n),
                     LossWeights.default(), 0.3)  # fmt: skip
     assert not res.dropped.any() and np.all(np.isfinite(np.stack(res.grad)))
+
+
+def test_straight_through_commands_the_argmax_with_the_soft_gradient(room):
+    # one DWA step in float64: the value is the argmax command, exactly; the
+    # derivative in the weights is soft_select's, by central finite differences
+    from jaxnav.control import dwa
+
+    cmap, robot = room
+    with jax.enable_x64(True):
+        f64 = lambda t: jax.tree.map(lambda a: np.asarray(a, np.float64), t)  # noqa: E731
+        cmap64, robot64 = f64(cmap), f64(robot)
+        state = State(np.float64([6.5, 9.0, 0.2]), np.float64([0.3, 0.1]))
+        target = np.float64([12.0, 7.0])
+        none = Obstacles(np.zeros((4, 2)), np.zeros((4, 2)), np.zeros(4),
+                         np.zeros(4, bool))  # fmt: skip
+        cfg = LOOP_CFG.dwa
+
+        def commands(w):
+            vel, info = dwa.select_control(
+                state, target, none, cmap64, Weights(*w), robot64, cfg
+            )
+            soft = dwa.soft_select(info, vel, np.float64(0.5))
+            return vel, soft, dwa.straight_through(vel, soft)
+
+        run = jax.jit(commands)
+        w = np.float64(PAPER_W)
+        hard, soft, ste = (np.asarray(x) for x in run(w))
+        np.testing.assert_array_equal(ste, hard)
+        assert np.max(np.abs(soft - hard)) > 1e-4  # the two commands differ here
+        jac = np.asarray(jax.jit(jax.jacrev(lambda w: commands(w)[2]))(w))  # [2, 4]
+        h = 1e-6
+        fd = np.stack(
+            [
+                (np.asarray(run(w + h * e)[1]) - np.asarray(run(w - h * e)[1]))
+                / (2 * h)
+                for e in np.eye(4)
+            ],
+            -1,
+        )
+        assert np.max(np.abs(fd)) > 1e-3  # the soft command moves with the weights
+        np.testing.assert_allclose(jac, fd, rtol=1e-4, atol=1e-7)
+
+
+def test_the_straight_through_loop_drives_the_hard_dwa():
+    # the loss's forward pass is the hard DWA's run, replanning included: the same
+    # steps and outcomes as the hard evaluation; the soft loop drives otherwise
+    from jaxnav.tune.evaluation import hard_eval
+
+    g = room_group()
+    lw = LossWeights.every_term()
+    w = weights_rows(PAPER_W, g.n)
+    ste = loop_loss(g, w, lw, 0.3, straight_through=True)
+    hard = hard_eval([g], PAPER_W[None])[0]
+    np.testing.assert_array_equal(ste.steps, hard.steps)
+    np.testing.assert_array_equal(ste.success, hard.success)
+    np.testing.assert_array_equal(ste.collided, hard.collided)
+    soft = loop_loss(g, w, lw, 0.3, grad=False)
+    assert np.any(soft.steps != hard.steps) or np.any(
+        np.abs(soft.loss - ste.loss) > 1e-4
+    )
+    assert all(np.all(np.isfinite(x)) for x in ste.grad)
+    assert np.any(np.abs(np.stack(list(ste.grad))) > 0)

@@ -4,6 +4,8 @@ resumed run that ends where an uninterrupted one does."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -138,3 +140,28 @@ def test_mission_clip_bounds_each_missions_gradient_before_the_mean(param):
     assert free[3]["mission_clipped"] == 0
     np.testing.assert_array_equal(loss, free[0])  # the loss is not touched
     assert spent == free[2]
+
+
+def test_the_straight_through_estimator_reaches_the_objective():
+    # the objective's loss, gradient and success are those of the loop driven by
+    # the hard DWA (tests/tune/test_closed_loop.py checks that loop)
+    from jaxnav.tune.closed_loop import loop_loss
+    from jaxnav.types import Weights
+
+    g = room_group()
+    s = TuneSettings(starts=1, batch_size=3, seed=1, estimator="straight_through")
+    idx = search.minibatch(s, 0, [g.n])
+    k = len(idx)
+    w = PAPER_W[None]
+    ws = Weights(*np.repeat(np.float32(w), k, axis=0).T)
+    ref = loop_loss(g.take(idx), ws, s.loss, 0.3, scale=np.full(k, 1.0 / k),
+                    straight_through=True)  # fmt: skip
+    loss, grad, _, info = search.training_objective([g], s)(w, 0.3, 0)
+    np.testing.assert_allclose(loss[0], ref.loss.mean(), rtol=1e-6)
+    want = np.stack([np.asarray(x) for x in ref.grad], -1).sum(0)
+    np.testing.assert_allclose(grad[0], want, rtol=1e-6, atol=1e-12)
+    assert info["soft_success"] == ref.success.mean()
+    soft = search.training_objective([g], replace(s, estimator="soft"))(w, 0.3, 0)
+    assert not np.allclose(soft[0], loss)  # the soft loop's loss is another
+    with pytest.raises(ValueError, match="estimator"):
+        TuneSettings(estimator="hard")
