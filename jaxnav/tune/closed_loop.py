@@ -5,7 +5,9 @@ DWA commands the softmax expectation of its admissible samples
 (:func:`jaxnav.control.dwa.soft_select`, the temperature
 ``MissionParams.temperature`` in units of the admissible scores' standard
 deviation) instead of their argmax, so the trajectory is differentiable in the
-weights. Everything else runs as it happens: pop-up and moving discs, key-node
+weights (with ``straight_through``, the loop drives the argmax and only the
+gradient is the soft selection's: :func:`jaxnav.control.dwa.straight_through`).
+Everything else runs as it happens: pop-up and moving discs, key-node
 switching, route guidance, recovery modes, collision / arrival / stuck events, and
 replanning, which :class:`~jaxnav.mission.replan.Replanner` serves on the host
 between chunks of :data:`CHUNK` steps exactly as for the hard runs
