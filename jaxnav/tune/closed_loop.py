@@ -20,11 +20,16 @@ key node plus the key-node polyline beyond it, as the loop's progress measure),
 ``d0 = d(0)``, ``S`` the step budget, ``gap(t)`` the robot disc's clearance to the
 map and the active discs [m] and ``u(t) = [v, w]`` the command::
 
-    L = arrival * sigmoid((|p_S - goal| - goal_tolerance) / softness - 3)
-                                             (a smooth miss: ~0.05 inside)
+    L = arrival * sigmoid((r - goal_tolerance) / softness - 3)
+                                             (a smooth miss: 0.047 on arrival)
       + time    * mean_t d(t) / d0           (area under the remaining route:
                                               earlier progress = sooner arrival)
-      + final   * |p_S - goal| / d0
+      + final   * r / d0
+
+with ``r = |p_S - goal|``, or ``goal_tolerance`` for a mission that arrived: the
+arrival is an event, and how far inside the tolerance circle its step ends (the
+step length) would otherwise reward speed on every mission that arrives
+(``docs/notes.md``, "Arrival held").
       + collision * mean_t softness * softplus((margin - gap(t)) / softness) / margin
       + jerk    * mean_t (dv / (acc_v dt))^2 + (dw / (acc_w dt))^2
 
@@ -239,10 +244,14 @@ def _chunk_one(
 
 def _final_one(carry, spec, cmap, lw, d0):
     """Terminal terms of one mission, f[2]: the smooth miss indicator and the final
-    goal distance / d0."""
+    goal distance / d0 (for a mission that arrived, those of a robot on the
+    tolerance circle)."""
     d_goal = _safe_norm(carry.state.pose[:2] - spec.goal)
     tol = spec.params.goal_tolerance
-    # centred 3 softness past the tolerance: ~0.05 for a robot that stopped inside
+    # arrival is an event, piecewise constant in the weights: how far inside the
+    # circle the arrival step ends is the step length, so it would reward speed
+    d_goal = jnp.where(carry.reason == loop.SUCCESS, tol, d_goal)
+    # centred 3 softness past the tolerance: 0.047 on the circle
     miss = jax.nn.sigmoid((d_goal - tol - 3.0 * lw.softness) / lw.softness)
     return jnp.stack([miss, d_goal / d0])
 

@@ -210,3 +210,21 @@ def test_the_straight_through_loop_drives_the_hard_dwa():
     )
     assert all(np.all(np.isfinite(x)) for x in ste.grad)
     assert np.any(np.abs(np.stack(list(ste.grad))) > 0)
+
+
+def test_a_mission_that_arrived_has_the_terminal_terms_of_the_tolerance_circle():
+    # arrival is an event: how deep inside the circle the arrival step ends (the
+    # step length) must not reach the gradient, or every arrival rewards speed
+    g = room_group(starts=((14.3, 6.0, 0.0), (6.5, 9.0, 0.2)), obstacles=())
+    only = dict(arrival=1.0, time=0.0, final=1.0, collision=0.0, jerk=0.0)
+    lw = LossWeights(**{k: np.float32(v) for k, v in only.items()},
+                     margin=np.float32(0.1), softness=np.float32(0.05))  # fmt: skip
+    res = loop_loss(g, weights_rows(PAPER_W, g.n), lw, 0.5)
+    assert res.success.tolist() == [True, False]
+    tol = float(np.asarray(g.specs.params.goal_tolerance)[0])
+    d0 = 15.5 - 14.3  # the straight route to the goal
+    np.testing.assert_allclose(res.terms[0, 0], 1.0 / (1.0 + np.exp(3.0)), rtol=1e-5)
+    np.testing.assert_allclose(res.terms[0, 2], tol / d0, rtol=1e-4)
+    grad = np.stack([np.asarray(x) for x in res.grad], -1)
+    assert np.all(grad[0] == 0.0)
+    assert np.linalg.norm(grad[1]) > 1e-4  # a robot still on its way is pulled
