@@ -25,13 +25,13 @@ map and the active discs [m] and ``u(t) = [v, w]`` the command::
       + time    * mean_t d(t) / d0           (area under the remaining route:
                                               earlier progress = sooner arrival)
       + final   * r / d0
+      + collision * mean_t softness * softplus((margin - gap(t)) / softness) / margin
+      + jerk    * mean_t (dv / (acc_v dt))^2 + (dw / (acc_w dt))^2
 
 with ``r = |p_S - goal|``, or ``goal_tolerance`` for a mission that arrived: the
 arrival is an event, and how far inside the tolerance circle its step ends (the
 step length) would otherwise reward speed on every mission that arrives
 (``docs/notes.md``, "Arrival held").
-      + collision * mean_t softness * softplus((margin - gap(t)) / softness) / margin
-      + jerk    * mean_t (dv / (acc_v dt))^2 + (dw / (acc_w dt))^2
 
 The barrier and jerk terms count the steps before the mission ended; after an
 event the carry is frozen, so a robot that collided or got stuck keeps paying the

@@ -222,7 +222,7 @@ def test_a_mission_that_arrived_has_the_terminal_terms_of_the_tolerance_circle()
     res = loop_loss(g, weights_rows(PAPER_W, g.n), lw, 0.5)
     assert res.success.tolist() == [True, False]
     tol = float(np.asarray(g.specs.params.goal_tolerance)[0])
-    d0 = 15.5 - 14.3  # the straight route to the goal
+    d0 = np.linalg.norm(np.asarray(g.specs.goal)[0] - [14.3, 6.0])  # straight route
     np.testing.assert_allclose(res.terms[0, 0], 1.0 / (1.0 + np.exp(3.0)), rtol=1e-5)
     np.testing.assert_allclose(res.terms[0, 2], tol / d0, rtol=1e-4)
     grad = np.stack([np.asarray(x) for x in res.grad], -1)
