@@ -39,6 +39,9 @@ is the training suite, plus::
     checkpoint_every = 5  # steps
     select_every = 6      # also judge each start's weights every 6 steps (0: only
                           #   the final ones); the best on the training suite wins
+    exploit = 0.0         # > 0: at each select point, the starts judged below the
+                          #   best candidate so far restart from it, each weight
+                          #   times exp(exploit * N(0, 1)) (jaxnav.tune.search)
     [tune.loss]           # jaxnav.tune.closed_loop.LossWeights (these defaults)
     arrival = 1.0
     time = 0.0
@@ -129,6 +132,7 @@ _TUNE_KEYS = (
     "estimator",
     "checkpoint_every",
     "select_every",
+    "exploit",
     "loss",
     "baselines",
 )
@@ -270,6 +274,10 @@ def parse_tune_study(data: dict, source="<dict>", base_dir=None, text="") -> Tun
             for k in _LOSS_KEYS
         )
     )
+    select_every = ctx.integer(t, "tune.select_every", d.select_every, 0, hi=100_000)
+    exploit = ctx.number(t, "tune", "exploit", d.exploit, Range(0.0, 10.0))
+    if exploit > 0 and select_every <= 0:
+        ctx.fail("tune.exploit", exploit, "needs tune.select_every > 0")
     settings = TuneSettings(
         optimizer=name,
         learning_rate=lr,
@@ -290,7 +298,8 @@ def parse_tune_study(data: dict, source="<dict>", base_dir=None, text="") -> Tun
         checkpoint_every=ctx.integer(
             t, "tune.checkpoint_every", d.checkpoint_every, 1, hi=100_000
         ),
-        select_every=ctx.integer(t, "tune.select_every", d.select_every, 0, hi=100_000),
+        select_every=select_every,
+        exploit=exploit,
         loss=loss,
     )
     bt = ctx.section(t, "baselines")
@@ -524,6 +533,11 @@ def run_tune(
         ck = out / "checkpoint.npz"
         state = load_state(ck, settings, paper)
         state = init_state(settings, paper) if state is None else state
+        evals = _Evals(out / "evals.jsonl", train)
+
+        def judge(w):
+            return [s[0] for s in evals(w)]
+
         bar = tqdm(
             total=settings.steps,
             initial=state.step,
@@ -532,7 +546,7 @@ def run_tune(
             file=sys.stderr,
         )
         while state.step < settings.steps:
-            state = tune_step(state, settings, objective)
+            state = tune_step(state, settings, objective, judge)
             bar.update(1)
             bar.set_postfix(loss=f"{np.mean(state.history[-1]['loss']):.4f}")
             if (
@@ -543,7 +557,6 @@ def run_tune(
         bar.close()
         tune_wall = time.perf_counter() - t0
         finals = candidates(state, settings)
-        evals = _Evals(out / "evals.jsonl", train)
         scored = evals(finals)
         pick = int(np.argmax([s[0] for s in scored]))  # the first on ties
         tuned = finals[pick]

@@ -29,15 +29,26 @@ Weights stay positive through a fixed map of unconstrained parameters
 soft selection ignore the weights' overall scale, and in log space that scale is one
 direction the loss's gradient never moves) or ``"softplus"``. The temperature
 follows :func:`temperature_at` (constant, linear or geometric from the first value to
-the last). :class:`TuneState` is everything a run needs to go on; :func:`save_state`
-and :func:`load_state` write it atomically and read it back.
+the last).
+
+``exploit > 0`` (with ``select_every > 0``) spends what the selection already pays
+for: at each select point every start's weights are judged with the hard DWA on the
+training suite (the candidates the tuned weights are picked from, so no extra
+budget), and each start judged below the best candidate so far restarts from that
+candidate, each weight multiplied by ``exp(exploit * z)``, ``z ~ N(0, 1)`` drawn from
+the seed and the step, with its optimiser state reset (the exploit and explore steps
+of population-based training, Jaderberg et al. 2017). A start the gradient leads
+astray then costs at most ``select_every`` steps. Off by default.
+
+:class:`TuneState` is everything a run needs to go on; :func:`save_state` and
+:func:`load_state` write it atomically and read it back.
 """
 
 from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import jax
@@ -62,6 +73,7 @@ __all__ = [
     "initial_weights",
     "minibatch",
     "init_state",
+    "exploit",
     "tune_step",
     "tune",
     "save_state",
@@ -95,6 +107,8 @@ class TuneSettings:
     estimator: str = "soft"  # the loop's command: soft, or hard with the soft gradient
     checkpoint_every: int = 5
     select_every: int = 0  # also judge every start's weights every this many steps
+    exploit: float = 0.0  # restart jitter [log weight] of the starts judged below
+    #   the best candidate so far, at each select point (0: off)
     init_low: float = 0.05  # the random starts' box (log-uniform)
     init_high: float = 1.0
     loss: LossWeights = field(default_factory=LossWeights.default)
@@ -106,6 +120,10 @@ class TuneSettings:
             raise ValueError(f"TuneSettings.schedule must be one of {SCHEDULES}")
         if self.estimator not in ESTIMATORS:
             raise ValueError(f"TuneSettings.estimator must be one of {ESTIMATORS}")
+        if self.exploit < 0 or (self.exploit > 0 and self.select_every <= 0):
+            raise ValueError(
+                "TuneSettings.exploit must be >= 0, and > 0 only with select_every > 0"
+            )
         make_optimizer(self.optimizer, self.learning_rate)  # checks the name
 
     def to_dict(self) -> dict:
@@ -226,7 +244,66 @@ def _clip(g: np.ndarray, bound: float) -> np.ndarray:
     return g if bound <= 0 else g * _shrink(g, bound)
 
 
-def tune_step(state: TuneState, settings: TuneSettings, objective) -> TuneState:
+def exploit(state: TuneState, settings: TuneSettings, judge):
+    """At a select point (``settings.exploit > 0`` and ``state.step`` a multiple of
+    ``select_every``), restart every start judged below the best candidate so far
+    from that candidate, jittered (module docstring); otherwise nothing.
+
+    Args:
+        state: the run so far (before step ``state.step``).
+        settings: the settings.
+        judge: ``judge(weights f[K, 4]) -> f[K]``, the score of each normalised
+            setting (higher is better; the hard DWA's objective on the training
+            suite). It sees the select points' weights in :func:`candidates`'
+            order; the first best wins ties, as in the final pick.
+
+    Returns:
+        ``(state, info)``: the state with the restarted starts' parameters and
+        optimiser state (rows) replaced, and ``None`` or ``{"scores": f[S] the
+        starts' scores here, "best": the best score so far, "restarted": [start
+        indices]}``.
+    """
+    every = settings.select_every
+    if settings.exploit <= 0 or every <= 0 or state.step % every:
+        return state, None
+    here = weights_of(state, settings)
+    earlier = [np.asarray(state.path[k]) for k in range(0, state.step, every)]
+    pool = np.concatenate(earlier + [here])
+    scores = np.asarray(judge(pool), np.float64)
+    mine = scores[-len(here) :]
+    best = int(np.argmax(scores))
+    lose = mine < scores[best]
+    info = {
+        "scores": mine.tolist(),
+        "best": float(scores[best]),
+        "restarted": np.flatnonzero(lose).tolist(),
+    }
+    if not lose.any():
+        return state, info
+    rng = np.random.default_rng([settings.seed, 3, state.step])
+    jitter = np.exp(settings.exploit * rng.standard_normal(here.shape))
+    raw = np.array(state.raw, np.float64)
+    raw[lose] = to_raw(pool[best] * jitter[lose], settings.param)
+    # the restarted rows forget their moments: fresh optimiser state for them
+    fresh = make_optimizer(settings.optimizer, settings.learning_rate).init(
+        jnp.asarray(raw, jnp.float32)
+    )
+    mask = jnp.asarray(lose)
+
+    def row(old, new):
+        old = jnp.asarray(old)
+        if old.ndim == 0 or old.shape[0] != len(lose):
+            return old  # e.g. the step count, shared by every start
+        m = mask.reshape((-1,) + (1,) * (old.ndim - 1))
+        return jnp.where(m, jnp.asarray(new, old.dtype), old)
+
+    opt_state = jax.tree.map(row, state.opt_state, fresh)
+    return replace(state, raw=raw, opt_state=opt_state), info
+
+
+def tune_step(
+    state: TuneState, settings: TuneSettings, objective, judge=None
+) -> TuneState:
     """One optimiser step of every start.
 
     Args:
@@ -235,8 +312,17 @@ def tune_step(state: TuneState, settings: TuneSettings, objective) -> TuneState:
         objective: ``objective(weights f[S, 4], temperature, step) -> (loss f[S],
             grad f[S, 4], robot_steps, info dict)``: the mean loss of each start on
             the step's minibatch and its gradient w.r.t. the weights.
+        judge: as for :func:`exploit`; needed when ``settings.exploit > 0``. The
+            path records the weights it judged, the step starts from the
+            restarted ones.
     """
     opt = make_optimizer(settings.optimizer, settings.learning_rate)
+    before = weights_of(state, settings)
+    restart = None
+    if settings.exploit > 0:
+        if judge is None:
+            raise ValueError("tune: exploit > 0 needs a judge")
+        state, restart = exploit(state, settings, judge)
     w, dw = from_raw(state.raw, settings.param)
     temp = temperature_at(settings, state.step)
     loss, grad_w, spent, info = objective(w, temp, state.step)
@@ -255,13 +341,15 @@ def tune_step(state: TuneState, settings: TuneSettings, objective) -> TuneState:
         "grad_norm": [float(x) for x in np.linalg.norm(g, axis=-1)],
         **info,
     }
+    if restart is not None:
+        row["exploit"] = restart
     return TuneState(
         step=state.step + 1,
         raw=raw,
         opt_state=opt_state,
         history=state.history + [row],
         robot_steps=state.robot_steps + int(spent),
-        path=state.path + [normalized(w).tolist()],
+        path=state.path + [before.tolist()],
     )
 
 
@@ -271,6 +359,7 @@ def tune(
     first,
     state: TuneState | None = None,
     on_step: Callable[[TuneState], None] | None = None,
+    judge=None,
 ) -> TuneState:
     """Run (or go on with) the gradient search to ``settings.steps`` steps.
 
@@ -280,6 +369,7 @@ def tune(
         first: the first start's weights (the paper's).
         state: a saved state to go on from (default: a fresh one).
         on_step: called after every step (progress, checkpoints).
+        judge: as for :func:`exploit` (with ``settings.exploit > 0``).
 
     Returns:
         The final :class:`TuneState`; the weights of each start are
@@ -287,7 +377,7 @@ def tune(
     """
     state = init_state(settings, first) if state is None else state
     while state.step < settings.steps:
-        state = tune_step(state, settings, objective)
+        state = tune_step(state, settings, objective, judge)
         if on_step is not None:
             on_step(state)
     return state

@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 import tomllib
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -80,6 +81,8 @@ def _parse(tmp_path, data):
         ({"tune": {"loss": {"time": -1.0}}}, "tune.loss.time"),
         ({"tune": {"mission_clip": -1.0}}, "tune.mission_clip"),
         ({"tune": {"estimator": "hard"}}, "tune.estimator"),
+        ({"tune": {"exploit": -0.5, "select_every": 2}}, "tune.exploit"),
+        ({"tune": {"exploit": 0.5}}, "tune.exploit"),
         ({"tune": {"planner": "none"}}, "tune.planner"),
         ({"holdout": {"barn": {"data": TINY, "range": [0, 3]}}}, "holdout.barn.range"),
         ({"holdout": {"barn": {"data": TINY, "worlds": [400]}}}, "holdout.barn.worlds"),
@@ -190,6 +193,35 @@ def test_a_whole_run_writes_every_result(tmp_path):
     assert sc.weights.heading == pytest.approx(report["tuned"]["weights"][0])
     again = run_tune(study, out, baselines=True, progress=False)  # all reused
     assert again["tuned"]["weights"] == report["tuned"]["weights"]
+
+
+@pytest.mark.slow  # compiles the soft loop, its gradient and the hard loop
+def test_exploit_judges_the_select_points_during_the_run(tmp_path):
+    from jaxnav.tune.search import candidates, load_state
+
+    study = __import__("jaxnav.experiments.tuning", fromlist=["x"]).load_tune_study(
+        _study(tmp_path, steps=3, extra="")
+    )
+    settings = replace(study.settings, select_every=1, exploit=0.5)
+    study = replace(study, settings=settings)
+    out = tmp_path / "out"
+    report = run_tune(study, out, progress=False)
+    state = load_state(out / "checkpoint.npz", settings, PAPER_WEIGHTS)
+    rows = [h["exploit"] for h in state.history]
+    assert len(rows) == 3
+    judged = [json.loads(x) for x in (out / "evals.jsonl").read_text().splitlines()]
+    by_w = {tuple(np.float32(r["weights"]).tolist()): r["objective"] for r in judged}
+    for k, row in enumerate(rows):  # each start's score at step k is its row's
+        for i, score in enumerate(row["scores"]):
+            assert by_w[tuple(np.float32(state.path[k][i]).tolist())] == score
+        restarted = [i for i, x in enumerate(row["scores"]) if x < row["best"]]
+        assert row["restarted"] == restarted
+    # every candidate was judged once, mid-run; the pick is the best of them
+    keys = {tuple(np.float32(c).tolist()) for c in candidates(state, settings)}
+    assert len(judged) == len(by_w) == len(keys)
+    assert set(by_w) == keys  # the paper's weights are start 0's first candidate
+    best = max(by_w.values())
+    assert report["tuned"]["train"]["objective"] == best
 
 
 @pytest.mark.slow  # three processes, each loading the compiled loop

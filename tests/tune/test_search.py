@@ -165,3 +165,116 @@ def test_the_straight_through_estimator_reaches_the_objective():
     assert not np.allclose(soft[0], loss)  # the soft loop's loss is another
     with pytest.raises(ValueError, match="estimator"):
         TuneSettings(estimator="hard")
+
+
+def _judge_by(target):
+    """A fake judge: minus the distance of each normalised setting to ``target``,
+    and the settings it saw."""
+    seen = []
+
+    def judge(w):
+        seen.append(np.array(w))
+        return -np.linalg.norm(np.asarray(w) - target, axis=1)
+
+    return judge, seen
+
+
+def test_exploit_restarts_the_starts_judged_below_the_best_from_it():
+    target = np.array([0.5, 0.2, 0.3, 0.4])
+    s = TuneSettings(steps=5, starts=3, seed=2, select_every=2, exploit=0.3)
+    judge, seen = _judge_by(target)
+    state = search.init_state(s, PAPER_W)
+    w0 = search.weights_of(state, s)
+    scores = -np.linalg.norm(w0 - target, axis=1)
+    best = int(np.argmax(scores))
+    lost = [i for i in range(3) if i != best]
+    new, info = search.exploit(state, s, judge)
+    assert info["restarted"] == lost and info["best"] == scores[best]
+    # restarted: the best setting times exp(0.3 z), z from the seed and the step
+    z = np.random.default_rng([s.seed, 3, 0]).standard_normal((3, 4))
+    want = search.to_raw(w0[best] * np.exp(s.exploit * z), s.param)
+    np.testing.assert_allclose(new.raw[lost], want[lost], rtol=1e-12)
+    np.testing.assert_array_equal(new.raw[best], state.raw[best])
+    # the step records what was judged and steps from the restarted weights
+    stepped = search.tune_step(state, s, _quadratic(target), judge)
+    np.testing.assert_array_equal(np.array(stepped.path[0]), w0)
+    np.testing.assert_array_equal(seen[1], w0)
+    assert stepped.history[0]["exploit"]["restarted"] == lost
+    from_new = search.tune_step(new, replace(s, exploit=0.0), _quadratic(target))
+    np.testing.assert_array_equal(stepped.raw, from_new.raw)
+    # no select point at step 1: nothing judged
+    state = search.tune_step(stepped, s, _quadratic(target), judge)
+    assert "exploit" not in state.history[1] and len(seen) == 2
+    # at step 2 the pool is every select point so far: step 0's and step 2's
+    state = search.tune_step(state, s, _quadratic(target), judge)
+    assert len(seen[2]) == 6
+    np.testing.assert_array_equal(seen[2][:3], w0)
+
+
+def test_exploit_keeps_every_start_when_none_is_below_the_best():
+    s = TuneSettings(steps=3, starts=2, select_every=1, exploit=0.5)
+    state = search.init_state(s, PAPER_W)
+    target = _quadratic(np.full(4, 0.3))
+    flat = search.tune_step(state, s, target, lambda w: [1.0] * len(w))
+    plain = search.tune_step(state, replace(s, exploit=0.0), target)
+    np.testing.assert_array_equal(flat.raw, plain.raw)
+    assert flat.history[0]["exploit"]["restarted"] == []
+
+
+def test_a_restarted_start_forgets_its_optimiser_moments():
+    target = np.array([0.5, 0.2, 0.3, 0.4])
+    s = TuneSettings(steps=4, starts=3, seed=1, select_every=2, exploit=0.2)
+    judge, _ = _judge_by(target)
+    state = search.init_state(s, PAPER_W)
+    for _ in range(2):
+        state = search.tune_step(state, s, _quadratic(target), judge)
+    new, info = search.exploit(state, s, judge)
+    lost = info["restarted"]
+    assert lost  # three different starts are not equally far from the target
+    fresh = search.make_optimizer(s.optimizer, s.learning_rate).init(
+        np.zeros((3, 4), np.float32)
+    )
+    for old, got, zero in zip(
+        *(jax_leaves(x) for x in (state.opt_state, new.opt_state, fresh)), strict=True
+    ):
+        if old.ndim and old.shape[0] == 3:
+            kept = [i for i in range(3) if i not in lost]
+            np.testing.assert_array_equal(got[lost], zero[lost])
+            np.testing.assert_array_equal(got[kept], old[kept])
+        else:
+            np.testing.assert_array_equal(got, old)  # the shared step count
+
+
+def jax_leaves(tree):
+    import jax
+
+    return [np.asarray(a) for a in jax.tree.leaves(tree)]
+
+
+def test_a_resumed_run_with_exploit_ends_where_an_uninterrupted_one_does(tmp_path):
+    target = np.array([0.5, 0.2, 0.3, 0.4])
+    s = TuneSettings(steps=8, starts=3, seed=4, select_every=3, exploit=0.4)
+    whole = search.tune(s, _quadratic(target), PAPER_W, judge=_judge_by(target)[0])
+
+    def stop_at_4(state):
+        search.save_state(state, tmp_path / "ck.npz")
+        if state.step == 4:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        search.tune(s, _quadratic(target), PAPER_W, on_step=stop_at_4,
+                    judge=_judge_by(target)[0])  # fmt: skip
+    state = search.load_state(tmp_path / "ck.npz", s, PAPER_W)
+    resumed = search.tune(s, _quadratic(target), PAPER_W, state=state,
+                          judge=_judge_by(target)[0])  # fmt: skip
+    np.testing.assert_array_equal(resumed.raw, whole.raw)
+    assert resumed.history == whole.history
+    assert any(h.get("exploit", {}).get("restarted") for h in whole.history)
+
+
+def test_exploit_needs_select_points_and_a_judge():
+    with pytest.raises(ValueError, match="exploit"):
+        TuneSettings(exploit=0.5)
+    s = TuneSettings(select_every=2, exploit=0.5)
+    with pytest.raises(ValueError, match="judge"):
+        search.tune_step(search.init_state(s, PAPER_W), s, _quadratic(np.ones(4)))
