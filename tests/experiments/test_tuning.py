@@ -271,3 +271,19 @@ def _step(path: Path) -> int:
             return int(json.loads(str(z["meta"]))["step"])
     except (OSError, ValueError, KeyError):
         return -1
+
+
+STUDIES = Path(__file__).resolve().parents[2] / "studies"
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in STUDIES.glob("tune*.toml")))
+def test_the_committed_tuning_studies_parse(shared_data, name):
+    # their BARN groups read ../shared; the studies of one series differ only
+    # where their header says
+    from jaxnav.experiments.tuning import load_tune_study
+
+    study = load_tune_study(STUDIES / name)
+    assert study.holdout.random is not None or study.holdout.barn is not None
+    if name in ("tune_exploit.toml", "tune_time.toml", "tune_time_confirm.toml"):
+        assert study.settings.exploit == 0.5 and study.settings.select_every == 6
+        assert float(study.settings.loss.time) == (0.0 if "exploit" in name else 1.0)
