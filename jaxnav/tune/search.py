@@ -267,8 +267,7 @@ def exploit(state: TuneState, settings: TuneSettings, judge):
     if settings.exploit <= 0 or every <= 0 or state.step % every:
         return state, None
     here = weights_of(state, settings)
-    earlier = [np.asarray(state.path[k]) for k in range(0, state.step, every)]
-    pool = np.concatenate(earlier + [here])
+    pool = np.concatenate(select_points(state, settings) + [here])
     scores = np.asarray(judge(pool), np.float64)
     mine = scores[-len(here) :]
     best = int(np.argmax(scores))
@@ -431,16 +430,20 @@ def weights_of(state: TuneState, settings: TuneSettings) -> np.ndarray:
     return normalized(from_raw(state.raw, settings.param)[0])
 
 
+def select_points(state: TuneState, settings: TuneSettings) -> list:
+    """Each start's weights f[S, 4] (normalised) before steps ``0, select_every,
+    2 select_every, ...`` of the steps done (none when ``select_every`` is 0)."""
+    if settings.select_every <= 0:
+        return []
+    every = settings.select_every
+    return [np.asarray(state.path[k]) for k in range(0, len(state.path), every)]
+
+
 def candidates(state: TuneState, settings: TuneSettings) -> np.ndarray:
     """f[K, 4] the weights the tuned ones are picked from (normalised, distinct):
     every start's final weights and, with ``select_every > 0``, its weights before
     steps ``0, select_every, 2 select_every, ...`` (step 0: where it started)."""
-    rows = [weights_of(state, settings)]
-    if settings.select_every > 0:
-        rows += [
-            np.asarray(state.path[k])
-            for k in range(0, len(state.path), settings.select_every)
-        ]
+    rows = [weights_of(state, settings)] + select_points(state, settings)
     out, seen = [], set()
     for w in np.concatenate(rows):
         key = tuple(np.float32(w).tolist())

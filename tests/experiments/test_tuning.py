@@ -18,7 +18,12 @@ import numpy as np
 import pytest
 
 from jaxnav.experiments.config import ScenarioError
-from jaxnav.experiments.tuning import REPORT_KEYS, parse_tune_study, run_tune
+from jaxnav.experiments.tuning import (
+    REPORT_KEYS,
+    load_tune_study,
+    parse_tune_study,
+    run_tune,
+)
 from jaxnav.presets import PAPER_WEIGHTS
 from jaxnav.tune.search import initial_weights
 from tests.helpers import DATA, ROOM_ROWS
@@ -140,9 +145,7 @@ def test_holdout_takes_the_keys_of_suite(tmp_path):
 def test_a_whole_run_writes_every_result(tmp_path):
     from jaxnav.experiments.scenario import parse_scenario
 
-    study = __import__("jaxnav.experiments.tuning", fromlist=["x"]).load_tune_study(
-        _study(tmp_path)
-    )
+    study = load_tune_study(_study(tmp_path))
     out = tmp_path / "out"
     report = run_tune(study, out, baselines=True, progress=False)
     for name in (
@@ -199,9 +202,7 @@ def test_a_whole_run_writes_every_result(tmp_path):
 def test_exploit_judges_the_select_points_during_the_run(tmp_path):
     from jaxnav.tune.search import candidates, load_state
 
-    study = __import__("jaxnav.experiments.tuning", fromlist=["x"]).load_tune_study(
-        _study(tmp_path, steps=3, extra="")
-    )
+    study = load_tune_study(_study(tmp_path, steps=3))
     settings = replace(study.settings, select_every=1, exploit=0.5)
     study = replace(study, settings=settings)
     out = tmp_path / "out"
@@ -280,8 +281,6 @@ STUDIES = Path(__file__).resolve().parents[2] / "studies"
 def test_the_committed_tuning_studies_parse(shared_data, name):
     # their BARN groups read ../shared; the studies of one series differ only
     # where their header says
-    from jaxnav.experiments.tuning import load_tune_study
-
     study = load_tune_study(STUDIES / name)
     assert study.holdout.random is not None or study.holdout.barn is not None
     if name in ("tune_exploit.toml", "tune_time.toml", "tune_time_confirm.toml"):
