@@ -42,7 +42,8 @@ suite is planned by every variant; it has no ``[suite]``, ``[planners]`` or
     inflation_decay = 3.0       # [1/m]
     inflation_radius = 1.0      # [m]
 
-Paths are relative to the study file. Errors are
+Paths are relative to the study file; every map file is read while the study is
+validated (a map the sweep could not read is refused before it starts). Errors are
 :class:`~jaxnav.experiments.config.ScenarioError` naming the file, the key and the
 value.
 """
@@ -55,6 +56,7 @@ from pathlib import Path
 
 from jaxnav.experiments.config import Range, ScenarioError, Validator
 from jaxnav.maps import barn
+from jaxnav.maps.builtin import load_map
 from jaxnav.maps.grid import MapFormatError
 from jaxnav.planning import scen
 from jaxnav.planning.astar import WEIGHT_KINDS, AStarOptions, HeuristicWeight
@@ -193,7 +195,9 @@ def _movingai(ctx: Validator, t, base: Path) -> ScenSuite:
             problems = scen.read_scen(path)
             if not problems:
                 raise MapFormatError("no problems in the file")
-            maps.append(str(scen.resolve_scen_map(path, problems[0])))
+            map_file = scen.resolve_scen_map(path, problems[0])
+            load_map(map_file)  # read here, not first in a worker of the sweep
+            maps.append(str(map_file))
         except (OSError, MapFormatError) as exc:
             ctx.fail(f"{where}.scen[{i}]", ref, str(exc))
         files.append(str(path))

@@ -331,6 +331,7 @@ def run_astar_study(
     """
     out = Path(out_dir)
     pid, n_proc = hosts.team()
+    parts.check_folder(out, pid, wait)
     notify = (lambda m: print(m, file=sys.stderr)) if progress else None
     with parts.process_lock(out, pid, wait, notify):
         if fresh and pid == 0:

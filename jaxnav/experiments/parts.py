@@ -8,6 +8,8 @@ only when its fingerprint and row numbers match (:func:`part_done`), so an
 interrupted run loses at most the chunks in flight. With several processes
 (:mod:`jaxnav.experiments.hosts`), process 0 holds the folder's lock and claims it
 (:func:`claim_team`); the others hold locks of their own and check its claim.
+:func:`check_folder` and :func:`check_claim` tell what these would refuse before
+any work, and write nothing.
 NumPy, pandas and pyarrow only (the collectives import jax when there are several
 processes).
 """
@@ -24,7 +26,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from jaxnav.atomic import atomic_path
+from jaxnav.atomic import atomic_path, check_target
 from jaxnav.experiments import hosts, records
 from jaxnav.experiments.config import ScenarioError
 
@@ -33,6 +35,8 @@ __all__ = [
     "strip_sources",
     "strip_ref",
     "changed",
+    "check_folder",
+    "check_claim",
     "claim",
     "claim_team",
     "discard",
@@ -44,6 +48,8 @@ __all__ = [
 ]
 
 PART_KEY = b"jaxnav"  # parquet metadata key of a part's fingerprint
+# what a sweep writes in its folder (a part stands for every part)
+_OUTPUTS = ("study.json", "parts/part-00000.parquet", "results.parquet", "summary.csv")
 
 
 def strip_sources(data):
@@ -76,11 +82,35 @@ def changed(old: dict | None, new: dict) -> str:
     return "other settings or jaxnav/JAX/NumPy versions"
 
 
-def claim(out: Path, manifest: dict) -> None:
-    """Write ``out/study.json`` or check that the one there is this study's.
+def _lock_file(out: Path, pid: int) -> Path:
+    return out / (records.LOCK_NAME if pid == 0 else f".jaxnav-{pid}.lock")
+
+
+def check_folder(out, pid: int | None = 0, wait: bool = True) -> None:
+    """Refuse, before any work, what the sweep would find wrong with its folder
+    ``out`` only when it writes there: ``out`` a file or in a folder without write
+    permission, one of its outputs (``study.json``, ``parts/``, ``results.parquet``,
+    ``summary.csv``) a folder, and with ``wait=False`` another run holding process
+    ``pid``'s lock (:func:`process_lock`; ``None``: not known yet). Creates nothing.
 
     Raises:
-        ScenarioError: another study's results, or parts without a manifest.
+        OSError: one line naming the path (:func:`jaxnav.atomic.check_target`).
+        FolderBusyError: ``wait=False`` and another run holds the lock.
+    """
+    out = Path(out)
+    for name in _OUTPUTS:
+        check_target(out / name)
+    if not wait and pid is not None and records.lock_held(_lock_file(out, pid)):
+        who = "another jaxnav run" + (f"'s process {pid}" if pid else "")
+        raise records.busy_error(out, _lock_file(out, pid), who)
+
+
+def check_claim(out: Path, manifest: dict) -> None:
+    """Refuse what :func:`claim` would refuse (another study's results, or parts
+    without a manifest), without writing.
+
+    Raises:
+        ScenarioError: one line naming ``study.json`` or ``parts/``.
     """
     path = out / "study.json"
     saved = records.read_record(path)
@@ -96,7 +126,16 @@ def claim(out: Path, manifest: dict) -> None:
             f"{out / 'parts'}: {len(parts)} saved parts but no study.json to check "
             f"them against; rerun with --fresh to discard them, or use another --out"
         )
-    records.claim(path, manifest)
+
+
+def claim(out: Path, manifest: dict) -> None:
+    """Write ``out/study.json`` or check that the one there is this study's.
+
+    Raises:
+        ScenarioError: another study's results, or parts without a manifest.
+    """
+    check_claim(out, manifest)
+    records.claim(out / "study.json", manifest)
 
 
 def claim_team(out: Path, manifest: dict, pid: int) -> None:
@@ -181,14 +220,12 @@ def process_lock(
 @contextlib.contextmanager
 def _own_lock(out: Path, pid: int, wait: bool):
     out.mkdir(parents=True, exist_ok=True)
-    lock = filelock.FileLock(out / f".jaxnav-{pid}.lock")
+    lock = filelock.FileLock(_lock_file(out, pid))
     try:
         lock.acquire(timeout=-1 if wait else 0)
     except filelock.Timeout:
-        raise records.FolderBusyError(
-            f"{out}: another jaxnav run's process {pid} is writing to this folder "
-            f"(it holds {lock.lock_file}); wait for it or use another --out"
-        ) from None
+        who = f"another jaxnav run's process {pid}"
+        raise records.busy_error(out, Path(lock.lock_file), who) from None
     try:
         yield
     finally:

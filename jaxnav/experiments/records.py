@@ -10,7 +10,8 @@ let a rerun resume: provenance, atomic text/JSON output, stages and manifests.
   reused by a rerun with the same stamp (``jaxnav reproduce``).
 * :func:`claim`: a folder's manifest, written once; a rerun with another stamp is
   refused (``jaxnav sweep``).
-* :func:`folder_lock`: one run at a time in an output folder.
+* :func:`folder_lock`: one run at a time in an output folder; :func:`lock_held`
+  tells, before any work, whether another run holds it.
 * :func:`strict` / :func:`dumps`: JSON without NaN or Infinity (non-finite numbers
   become ``null``), the only JSON jaxnav writes or prints.
 * :func:`file_digest` / :func:`array_digest`: SHA-256 of an input's content.
@@ -53,6 +54,8 @@ __all__ = [
     "stage",
     "claim",
     "folder_lock",
+    "lock_held",
+    "busy_error",
 ]
 
 # what results depend on
@@ -207,6 +210,29 @@ def claim(path: Path, manifest: dict) -> None:
     write_text(path, dumps(manifest, indent=2))
 
 
+def lock_held(lock_file: Path) -> bool:
+    """Whether another process holds the lock ``lock_file`` (of :func:`folder_lock`
+    or a sweep's process); creates nothing (no file: nobody holds it)."""
+    lock_file = Path(lock_file)
+    if not lock_file.is_file():
+        return False
+    lock = filelock.FileLock(lock_file)
+    try:
+        lock.acquire(timeout=0)
+    except filelock.Timeout:
+        return True
+    lock.release()
+    return False
+
+
+def busy_error(folder: Path, lock_file: Path, who: str = "another jaxnav run"):
+    """The :class:`FolderBusyError` of a folder whose ``lock_file`` ``who`` holds."""
+    return FolderBusyError(
+        f"{folder}: {who} is writing to this folder (it holds {lock_file}); wait "
+        "for it or use another --out"
+    )
+
+
 @contextlib.contextmanager
 def folder_lock(
     folder: Path, wait: bool = True, notify: Callable[[str], None] | None = None
@@ -226,10 +252,7 @@ def folder_lock(
         lock.acquire(timeout=0)
     except filelock.Timeout:
         if not wait:
-            raise FolderBusyError(
-                f"{folder}: another jaxnav run is writing to this folder (it holds "
-                f"{folder / LOCK_NAME}); wait for it or use another --out"
-            ) from None
+            raise busy_error(folder, folder / LOCK_NAME) from None
         if notify is not None:
             notify(f"jaxnav: waiting for another run in {folder} to finish")
         lock.acquire()

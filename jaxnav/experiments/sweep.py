@@ -87,6 +87,7 @@ __all__ = [
     "RESULT_COLUMNS",
     "SWEEP_RUNTIME",
     "SweepResult",
+    "check_out",
     "fit_chunk",
     "input_digests",
     "memory_needs",
@@ -263,8 +264,7 @@ def missions(study, cases=None):
         group of missions that share a DWA configuration.
     """
     cases = study_cases(study) if cases is None else cases
-    dt = MissionConfig().dwa.dt
-    steps = study.max_steps or max(math.ceil(c.max_time / dt - 1e-9) for c in cases)
+    steps = _mission_steps(study, cases)
     slots = max([MissionConfig().max_discs] + [len(c.obstacles) for c in cases])
     plans, groups = [], {}
     for ci, case in enumerate(cases):
@@ -423,13 +423,22 @@ def input_digests(study) -> dict:
     return out
 
 
-def _manifest(study, rows, cfg) -> dict:
+def _mission_steps(study, cases) -> int:
+    """Scan steps per mission: ``study.max_steps`` or the longest time limit."""
+    dt = MissionConfig().dwa.dt
+    return study.max_steps or max(math.ceil(c.max_time / dt - 1e-9) for c in cases)
+
+
+def _manifest(study, cases) -> dict:
+    """The folder's manifest, from the inputs alone (nothing planned yet): as many
+    missions as :func:`missions` lists, each of :func:`_mission_steps` steps."""
     inputs = input_digests(study)
+    n_missions = len(cases) * len(study.planners or [None]) * len(study.weights)
     fp, record = records.stamp(
         {
             "study": parts.strip_sources(study.to_dict()),
-            "n_missions": len(rows),
-            "max_steps": cfg.max_steps,
+            "n_missions": n_missions,
+            "max_steps": _mission_steps(study, cases),
             "inputs": {k: parts.strip_ref(v) for k, v in inputs.items()},
         }
     )
@@ -532,6 +541,20 @@ def fit_chunk(study, cases=None, budget=None, n_devices: int = 1) -> int:
     return lo
 
 
+def check_out(study, out_dir, fresh: bool = False, cases=None) -> None:
+    """Refuse, before any work, what :func:`run_study` would refuse about
+    ``out_dir`` only later (:func:`jaxnav.experiments.parts.check_folder`: a file,
+    no write permission, an output that is a folder; unless ``fresh``,
+    :func:`jaxnav.experiments.parts.check_claim`: another study's results or parts
+    without a manifest). Writes nothing; ``cases``: :func:`study_cases`, if made.
+    """
+    out = Path(out_dir)
+    parts.check_folder(out)
+    if not fresh:
+        parts.check_claim(out, _manifest(study, study_cases(study) if cases is None
+                                         else cases))  # fmt: skip
+
+
 def run_study(
     study,
     out_dir,
@@ -565,12 +588,17 @@ def run_study(
             a ``study.json``.
         MemoryBudgetError: not even one mission per chunk fits the budget.
         FolderBusyError: ``wait=False`` and another run holds ``out_dir``.
+        OSError: ``out_dir`` cannot hold the outputs (a file, no permission).
+
+    Every refusal comes before the first mission runs (the folder's before the
+    scenarios are generated, the manifest's before they are planned).
     """
     out = Path(out_dir)
     if isinstance(memory_budget, str):
         text = None if memory_budget == "default" else memory_budget
         memory_budget = memory.resolve_budget(text)
     pid, n_proc = hosts.team()
+    parts.check_folder(out, pid, wait)  # before the scenarios are generated
     mesh = local_mesh(devices)
     cases = study_cases(study)
     try:
@@ -593,11 +621,11 @@ def run_study(
 
 def _run(study, out: Path, cases, chunk: int, mesh, pid: int, n_proc: int,
          progress: bool) -> SweepResult:  # fmt: skip
-    """Plan, claim the folder, run this process's chunks, merge."""
-    rows, specs, cmaps, cfgs, options = missions(study, cases)
-    manifest = _manifest(study, rows, cfgs[0])
-    parts.claim_team(out, manifest, pid)
+    """Claim the folder, plan, run this process's chunks, merge."""
+    manifest = _manifest(study, cases)
+    parts.claim_team(out, manifest, pid)  # before planning: a refusal comes early
     fp = manifest["fingerprint"]
+    rows, specs, cmaps, cfgs, options = missions(study, cases)
     shape = tuple(max(c.field.shape[i] for c in cmaps) for i in (0, 1))
     # chunks of one group (DWA configuration) each, in the order of their
     # missions; the same on every process

@@ -116,3 +116,11 @@ def test_folder_lock_refuses_a_second_holder_without_waiting(tmp_path):
                 pass
     with records.folder_lock(tmp_path / "out", wait=False):  # free again
         pass
+
+
+def test_lock_held_sees_another_holder_and_creates_nothing(tmp_path):
+    out = tmp_path / "out"
+    assert not records.lock_held(out / records.LOCK_NAME) and not out.exists()
+    with records.folder_lock(out):
+        assert records.lock_held(out / records.LOCK_NAME)
+    assert not records.lock_held(out / records.LOCK_NAME)

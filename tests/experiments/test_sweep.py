@@ -127,6 +127,20 @@ def test_a_different_study_in_the_same_folder_is_refused(first_run):
         sweep.run_study(other, res.out_dir, progress=False)
 
 
+def test_a_different_study_is_refused_before_anything_is_planned(
+    first_run, monkeypatch
+):
+    st, res = first_run
+    other = dataclasses.replace(st, weights=st.weights[:4])
+
+    def planned(*args, **kwargs):
+        raise AssertionError("the missions were planned before the refusal")
+
+    monkeypatch.setattr(sweep, "missions", planned)
+    with pytest.raises(ScenarioError, match="study.json: fingerprint"):
+        sweep.run_study(other, res.out_dir, progress=False)
+
+
 def test_cli_sweep_runs_and_reports_bad_input_in_one_line(
     first_run, study_dir, tmp_path, capsys
 ):
