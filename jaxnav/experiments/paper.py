@@ -12,6 +12,10 @@ Resuming: each of the three stages (A* tables, figure runs, random study) is a
 a rerun with the same settings and versions (and, for the figures, their files still
 there); ``fresh=True`` recomputes everything (use it after editing jaxnav's code: the
 fingerprint sees the version number, not the source).
+
+Every input is checked before the first stage (:func:`check_inputs`): the output
+folder, BARN's folder and the BARN stage's saved results, so that a typo in
+``--barn`` fails at once, not after the other stages.
 """
 
 from __future__ import annotations
@@ -26,11 +30,12 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from jaxnav.atomic import check_target
 from jaxnav.experiments import records
 from jaxnav.experiments.random_suite import CONFIGS, DENSITY, random_study
 from jaxnav.experiments.scenario import load_scenario
 from jaxnav.experiments.study import parse_study
-from jaxnav.experiments.sweep import run_study
+from jaxnav.experiments.sweep import check_out, run_study
 from jaxnav.experiments.tables import mean_of, outcome_rates, to_csv, to_markdown
 from jaxnav.maps import barn
 from jaxnav.maps.builtin import builtin_map, paper_problems
@@ -44,7 +49,7 @@ from jaxnav.plot import mission as plot_mission
 from jaxnav.presets import PAPER_WEIGHTS
 from jaxnav.types import Weights
 
-__all__ = ["reproduce", "astar_tables", "figure_runs", "report"]
+__all__ = ["reproduce", "check_inputs", "astar_tables", "figure_runs", "report"]
 
 _FIGURE_FILES = ("fig7.png", "fig8.png", "fig9.png", "fig10.png", "fig10.gif")
 _FIGURE_COLUMNS = (
@@ -245,13 +250,17 @@ def report(tables, figs, study, versions, settings, barn_rows=None) -> str:
 BARN_BASELINE = {"success": 0.88, "collision": 0.048, "timeout": 0.072}  # move_base
 
 
-def barn_stage(barn_dir, out: Path, progress: bool, fresh: bool, worlds=None):
-    """BARN's worlds (default all 300) with the jackal robot and the paper's
-    weights, as the paper wrote the method and with the planning aids, as a sweep in
-    ``out/barn`` (resumable); returns the summary rows: per configuration, all the
-    worlds run and the 50-world protocol among them."""
-    worlds = list(range(300)) if worlds is None else list(worlds)
-    study = parse_study(
+def barn_study(barn_dir, worlds=None):
+    """The BARN stage's study (:func:`barn_stage`): BARN's worlds (default all 300)
+    with the jackal robot and the paper's weights, as the paper wrote the method and
+    with the planning aids; validating it reads BARN's folder.
+
+    Raises:
+        ScenarioError: the folder is not BARN's or lacks some of the ``worlds``
+            (one line naming ``--barn``).
+    """
+    worlds = "0:300" if worlds is None else list(worlds)  # a short error message
+    return parse_study(
         {
             "study": {"chunk": 300},
             "suite": {"barn": {"data": str(barn_dir), "worlds": worlds}},
@@ -262,6 +271,15 @@ def barn_stage(barn_dir, out: Path, progress: bool, fresh: bool, worlds=None):
         },
         source=f"jaxnav reproduce --barn {barn_dir}",
     )
+
+
+def barn_stage(barn_dir, out: Path, progress: bool, fresh: bool, worlds=None):
+    """BARN's worlds (default all 300) with the jackal robot and the paper's
+    weights, as the paper wrote the method and with the planning aids, as a sweep in
+    ``out/barn`` (resumable); returns the summary rows: per configuration, all the
+    worlds run and the 50-world protocol among them."""
+    study = barn_study(barn_dir, worlds)  # the study check_inputs checked
+    worlds = list(study.barn.worlds)
     table = run_study(study, out / "barn", progress=progress, fresh=fresh).table
     world = table["case"].str.removeprefix("barn-").astype(int)
     rows = []
@@ -315,9 +333,36 @@ def reproduce(
         ``settings["resumed_stages"]``.
     """
     out = Path(out_dir)
+    check_inputs(out, quick, fresh, barn_dir)  # before the first stage runs
     out.mkdir(parents=True, exist_ok=True)
     with records.folder_lock(out):  # one run at a time in a folder
         return _reproduce(out, quick, progress, fresh, barn_dir)
+
+
+_OUTPUT_FILES = ("tables.csv", *_FIGURE_FILES, "random_scenarios.csv",
+                 "random_summary.csv", "barn_summary.csv", "results.json",
+                 "report.md", "stages/tables.json")  # fmt: skip
+
+
+def _barn_worlds(quick: bool):
+    return barn.TEST_WORLDS[:10] if quick else None
+
+
+def check_inputs(out_dir, quick: bool = False, fresh: bool = False, barn_dir=None):
+    """Refuse, before any stage runs, what :func:`reproduce` would refuse only
+    later: an output it cannot write (``out_dir`` a file, no permission, an output
+    that is a folder), BARN's folder (``barn_dir``: not BARN's, too few worlds) and
+    ``out_dir/barn`` holding another BARN stage's results (unless ``fresh``; e.g.
+    a ``quick`` run's). Writes nothing.
+
+    Raises:
+        OSError, ScenarioError: one line naming the path or ``--barn``.
+    """
+    out = Path(out_dir)
+    for name in _OUTPUT_FILES:
+        check_target(out / name)
+    if barn_dir is not None:
+        check_out(barn_study(barn_dir, _barn_worlds(quick)), out / "barn", fresh)
 
 
 def _reproduce(out: Path, quick: bool, progress: bool, fresh: bool, barn_dir):
@@ -374,7 +419,7 @@ def _reproduce(out: Path, quick: bool, progress: bool, fresh: bool, barn_dir):
         "versions": versions,
     }
     if barn_dir is not None:
-        worlds = barn.TEST_WORLDS[:10] if quick else None
+        worlds = _barn_worlds(quick)
         result["barn"] = barn_stage(barn_dir, out, progress, fresh, worlds)
         records.write_text(out / "barn_summary.csv", to_csv(result["barn"]))
     records.write_text(out / "results.json", records.dumps(result, indent=1))

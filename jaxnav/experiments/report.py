@@ -18,7 +18,8 @@ with their Pareto front.
 
 :func:`load_results` reads a table and tells the kinds apart; a table that is
 neither (a column missing) is refused in one line (``jaxnav report`` exits 2).
-:func:`write_report` writes every figure and ``report.md``.
+:func:`write_report` writes every figure and ``report.md``, after checking that it
+can write every one of them (a folder in the way fails before the first figure).
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 
+from jaxnav.atomic import check_target
 from jaxnav.experiments.astar_sweep import summarize_astar
 from jaxnav.experiments.records import write_text
 from jaxnav.plot import report as figures
@@ -250,6 +252,8 @@ def write_report(path, out_dir=None) -> ReportResult:
     p = Path(path)
     source = p / "results.parquet" if p.is_dir() else p
     out = Path(out_dir) if out_dir is not None else source.parent / "report"
+    for name in (*_figure_names(table, kind), "report.md"):  # before any is drawn
+        check_target(out / name)
     out.mkdir(parents=True, exist_ok=True)
     if kind == "astar":
         files, text = _astar_report(table, out)
@@ -258,6 +262,15 @@ def write_report(path, out_dir=None) -> ReportResult:
     head = f"# Sweep report: {source}\n\n{len(table):,} rows ({kind} sweep).\n\n"
     write_text(out / "report.md", head + text)
     return ReportResult(kind, out, (*files, out / "report.md"))
+
+
+def _figure_names(table: pd.DataFrame, kind: str) -> list[str]:
+    """The figures :func:`write_report` draws for ``table``."""
+    if kind == "astar":
+        return ["astar_tradeoff.png"]
+    pairs = itertools.combinations(swept_weights(table), 2)
+    return ["pareto.png", "main_effects.png", "main_effects_time.png",
+            *(f"heatmap_{a}_{b}.png" for a, b in pairs)]  # fmt: skip
 
 
 def _mission_report(table: pd.DataFrame, out: Path):

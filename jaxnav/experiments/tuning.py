@@ -93,6 +93,7 @@ from pathlib import Path
 import numpy as np
 
 from jaxnav import presets
+from jaxnav.atomic import check_target
 from jaxnav.experiments import records
 from jaxnav.experiments.config import Validator, read_toml
 from jaxnav.experiments.study import BarnSuite, parse_suite
@@ -104,6 +105,7 @@ __all__ = [
     "load_tune_study",
     "parse_tune_study",
     "suite_groups",
+    "check_out",
     "run_tune",
 ]
 
@@ -478,6 +480,22 @@ def _tuned_toml(w, source: str) -> str:
     return "\n".join(lines + rows) + "\n"
 
 
+_OUTPUTS = ("study.json", "checkpoint.npz", "evals.jsonl", "loss.csv", "loss.png",
+            "path.csv", "tuned.toml", "report.json")  # fmt: skip
+
+
+def check_out(out_dir) -> None:
+    """Refuse, before any work, an output folder :func:`run_tune` could not write
+    its results in (a file, no permission, an output that is a folder); the study's
+    tables are checked when it is read (:func:`parse_tune_study`). Writes nothing.
+
+    Raises:
+        OSError: one line naming the path.
+    """
+    for name in _OUTPUTS:
+        check_target(Path(out_dir) / name)
+
+
 def run_tune(
     study: TuneStudy,
     out_dir,
@@ -502,6 +520,7 @@ def run_tune(
     )
 
     out = Path(out_dir)
+    check_out(out)  # before the first step
     settings = study.settings
     paper = np.array(presets.PAPER_WEIGHTS, np.float64)
     notify = (lambda m: print(m, file=sys.stderr)) if progress else None

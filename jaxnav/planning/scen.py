@@ -119,16 +119,17 @@ def run_scen(
         only, whose lengths must equal it) and mean ratios and times.
 
     Raises:
-        ValueError: a problem is for a map of another size.
+        ValueError: a problem is for a map of another size (before any is planned).
     """
     options = planner_options(planner)
-    results = []
     for i, p in enumerate(problems):
         if (p.width, p.height) != (grid.cols, grid.rows):
             raise ValueError(
                 f"{source}: problem {i + 1} is for a {p.width}x{p.height} map, "
                 f"but {grid.name} is {grid.cols}x{grid.rows}"
             )
+    results = []
+    for p in problems:
         res = plan(grid, p.start[::-1], p.goal[::-1], options)
         results.append(
             {
