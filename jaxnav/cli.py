@@ -4,8 +4,10 @@ Each subcommand is a pair ``_add_<cmd>(subparsers)`` / ``_cmd_<cmd>(args) -> int
 registered in :data:`COMMANDS`. Bad input (unreadable files, bad coordinates, a
 blocked start, a run over the memory budget) exits with status 2 and one line
 ``jaxnav: error: ...`` on stderr, also under ``python -W error`` (a warning turned
-into an error is reported the same way); warnings of a run that succeeds follow its
-output as ``jaxnav: warning: ...`` lines. JSON output is strict (no NaN or
+into an error is reported the same way); every input is checked before the first
+long step (an output folder that cannot be written, BARN's folder, a study's every
+table), so a bad one used late fails at once. Warnings of a run that succeeds follow
+its output as ``jaxnav: warning: ...`` lines. JSON output is strict (no NaN or
 Infinity: :func:`jaxnav.experiments.records.dumps`). Coordinates on the command
 line are cells ``X,Y`` = ``(col, line)``, as in MovingAI ``.scen`` files; negative
 ones may follow their option (``--start -1,0``). Only the NumPy side is imported at
@@ -291,7 +293,8 @@ def _add_reproduce(subparsers) -> None:
         "--barn",
         metavar="DIR",
         help="also run BARN's 300 worlds from this folder (the 50-world protocol "
-        "among them), as the paper wrote the method and with the planning aids",
+        "among them), as the paper wrote the method and with the planning aids; "
+        "the folder (and every other input) is checked before the first stage",
     )
 
 
@@ -352,17 +355,47 @@ def _add_sweep(subparsers) -> None:
                        "$JAXNAV_PROCESS_ID)")  # fmt: skip
     hosts.add_argument("--distributed", action="store_true",
                        help="join even without the three above (JAX detects Slurm, "
-                       "Open MPI and Kubernetes jobs)")  # fmt: skip
+                       "Open MPI and Kubernetes jobs; none found: exit 2)")  # fmt: skip
+    hosts.add_argument("--init-timeout", type=_seconds, default=300,
+                       metavar="SECONDS",
+                       help="how long to wait for every process to join (default: "
+                       "300); each process first prints 'process I of N: joining "
+                       "the coordinator at HOST:PORT (timeout T s)', and one whose "
+                       "partners do not all join in time exits 2 saying what to "
+                       "check")  # fmt: skip
+
+
+def _seconds(text: str) -> int:
+    """A whole number of seconds >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(
+            f"expected a whole number of seconds >= 1, got {text!r}"
+        )
+    return value
+
+
+def _stderr(message: str) -> None:
+    print(f"jaxnav: {message}", file=sys.stderr, flush=True)
 
 
 def _cmd_sweep(args) -> int:
-    from jaxnav.experiments import hosts
+    from jaxnav.experiments import hosts, parts
     from jaxnav.experiments.study import load_study
 
     study = load_study(args.study)
     budget = memory.resolve_budget(args.memory_budget)
+    # every input before the join (which may wait up to --init-timeout)
+    want = hosts.requested(args.coordinator, args.num_processes, args.process_id,
+                           auto=args.distributed)  # fmt: skip
+    pid = 0 if want is None else want[2]  # None: the cluster environment says
+    parts.check_folder(args.out, pid, wait=not args.no_wait)
     hosts.join(args.coordinator, args.num_processes, args.process_id,
-               auto=args.distributed)  # fmt: skip
+               auto=args.distributed, timeout_s=args.init_timeout,
+               notify=_stderr)  # fmt: skip
     if study.astar is not None:
         from jaxnav.experiments.astar_sweep import run_astar_study
 
@@ -507,7 +540,10 @@ _BAD_INPUT = (ValueError, OSError, ArithmeticError, MemoryError, Warning)
 
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(
-        prog="jaxnav", description="Improved A* + DWA path planning (jaxnav)."
+        prog="jaxnav",
+        description="Improved A* + DWA path planning (jaxnav). Every command checks "
+        "all of its inputs before its first long step; bad input exits 2 with one "
+        "line 'jaxnav: error: ...'.",
     )
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="CMD")
     for _, add, _ in COMMANDS:

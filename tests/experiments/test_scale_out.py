@@ -1,5 +1,6 @@
 """Sweeps that scale out: the same rows on 1 and 4 devices, on 1 and 2 processes,
-after a process is killed and the run resumed, and within a memory budget."""
+after a process is killed and the run resumed, and within a memory budget; processes
+whose partners never come, or that disagree on their count, exit 2 in one line."""
 
 from __future__ import annotations
 
@@ -44,19 +45,20 @@ def _write_study(folder, chunk=4, smooth=(0.0, 0.2, 0.4)):
 
 
 def _env(devices: int, **extra) -> dict:
+    cluster = {v for _, names in hosts.CLUSTER_ENVS for v in names}
     return {
-        **os.environ,
+        **{k: v for k, v in os.environ.items() if k not in cluster},  # none found
         "XLA_FLAGS": f"--xla_force_host_platform_device_count={devices}",
         cli.NO_CACHE_ENV: "1",
         **extra,
     }
 
 
-def _sweep(folder, out, devices, *args, env=None):
+def _sweep(folder, out, devices, *args, env=None, stderr=subprocess.STDOUT):
     cmd = [sys.executable, "-m", "jaxnav.cli", "sweep", "s.toml", "--out", out,
            "--no-progress", *args]  # fmt: skip
     return subprocess.Popen(cmd, cwd=folder, env=env or _env(devices),
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            stdout=subprocess.PIPE, stderr=stderr,
                             text=True)  # fmt: skip
 
 
@@ -222,3 +224,90 @@ def test_a_thousand_missions_give_one_and_two_devices_the_same_rows_bit_for_bit(
                          env=_env(2, JAXNAV_EXACT=exact))  # fmt: skip
     assert run.returncode == 0, run.stderr[-2000:]
     assert "differing rows: 0 of 1000" in run.stdout, run.stdout
+
+
+def _process(folder, port, n, i, timeout_s):
+    """Process ``i`` of ``n`` of a run on 127.0.0.1 (stderr kept apart)."""
+    return _sweep(folder, "out", 1, "--coordinator", f"127.0.0.1:{port}",
+                  "--num-processes", str(n), "--process-id", str(i),
+                  "--init-timeout", str(timeout_s), stderr=subprocess.PIPE)  # fmt: skip
+
+
+def _refused(run, timeout=300) -> tuple[str, list[str]]:
+    """The one error line of a process that exited 2, and its stderr lines (JAX's
+    own, such as Gloo's, may come among them; no traceback, no C++ abort)."""
+    out, err = run.communicate(timeout=timeout)  # a safety net, not a measure
+    errors = [line for line in err.splitlines() if line.startswith("jaxnav: error:")]
+    assert run.returncode == 2 and len(errors) == 1, (out, err)
+    assert "Traceback" not in err and "Check failure" not in err, err
+    assert "missions in" not in out  # no sweep ran
+    return errors[0], err.splitlines()
+
+
+@pytest.mark.parametrize("pid", [1, 0])
+def test_a_process_whose_partner_never_comes_says_so_and_exits_2(tmp_path, pid):
+    """Process 1 with no coordinator listening on the port; process 0 with no
+    process 1."""
+    _write_study(tmp_path)
+    port = _free_port()  # nothing listens there
+    line, err = _refused(_process(tmp_path, port, 2, pid, 3))
+    where = f"127.0.0.1:{port}"
+    joining = f"jaxnav: process {pid} of 2: joining the coordinator at {where} "
+    assert err[0] == joining + "(timeout 3 s)"  # said before it waits
+    assert line.startswith(f"jaxnav: error: process {pid} of 2: ")
+    assert where in line and "within 3 s (--init-timeout)" in line
+    assert "--num-processes 2" in line and "firewall" in line
+    assert ("process 0 is running and reachable" in line) == (pid == 1)
+    assert not (tmp_path / "out").exists()  # no part, claim or lock left behind
+
+
+@pytest.mark.parametrize(
+    ("counts", "expect"),
+    [
+        ((2, 3), "runs 2 processes, started with --num-processes 2 and 3: give "
+                 "every process the same --num-processes"),
+        ((3, 2), "within 5 s (--init-timeout)"),
+    ],
+)  # fmt: skip
+def test_processes_started_with_different_counts_exit_2_in_one_line(
+    tmp_path, counts, expect
+):
+    """Process 1 asks for more processes than process 0 (JAX lets it join the
+    smaller run: jaxnav refuses once joined), or for fewer (no run starts)."""
+    _write_study(tmp_path)
+    port = _free_port()
+    timeout_s = 60 if counts == (2, 3) else 5
+    runs = [_process(tmp_path, port, n, i, timeout_s) for i, n in enumerate(counts)]
+    for i, run in enumerate(runs):
+        line, _ = _refused(run)
+        assert line.startswith(f"jaxnav: error: process {i} of {counts[i]}: ")
+        assert f"127.0.0.1:{port}" in line and expect in line, line
+    assert not (tmp_path / "out").exists()
+
+
+def test_distributed_outside_a_cluster_names_what_it_looked_for(
+    tmp_path, monkeypatch, capsys
+):
+    for _, names in hosts.CLUSTER_ENVS:
+        for name in names:
+            monkeypatch.delenv(name, raising=False)
+    for name in (hosts.COORDINATOR_ENV, hosts.NUM_PROCESSES_ENV, hosts.PROCESS_ID_ENV):
+        monkeypatch.delenv(name, raising=False)
+    path = _write_study(tmp_path)
+    out = tmp_path / "out"
+    for flags, what in [
+        (["--distributed"], "--distributed: "),
+        (["--num-processes", "2"], "--num-processes without --coordinator and "
+                                   "--process-id: "),
+    ]:  # fmt: skip
+        assert cli.main(["sweep", str(path), "--out", str(out), *flags]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith(f"jaxnav: error: {what}"), err
+        line = err[0]
+        assert "no cluster environment found" in line
+        for env in ("Slurm ($SLURM_JOB_ID", "Open MPI ($OMPI_MCA_orte_hnp_uri)",
+                    "Kubernetes ($KUBERNETES_SERVICE_HOST)"):  # fmt: skip
+            assert env in line
+        assert "--coordinator HOST:PORT --num-processes N --process-id I" in line
+        assert "$JAX_COORDINATOR_ADDRESS, $JAXNAV_NUM_PROCESSES and " in line
+    assert not out.exists()
