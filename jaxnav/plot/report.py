@@ -51,7 +51,8 @@ def _figure(width: float, height: float) -> Figure:
 
 def plot_pareto(settings, path=None) -> Figure:
     """Success rate vs mean time to goal, one point per setting (planner and
-    weights), the Pareto front per planner as a line, the paper's weights circled.
+    weights), the Pareto front per planner as a line, the paper's weights circled
+    (with their legend entry only when they are among the settings).
 
     Args:
         settings: :func:`jaxnav.experiments.report.settings_table` (columns
@@ -70,8 +71,9 @@ def plot_pareto(settings, path=None) -> Figure:
         if len(paper):
             ax.scatter(paper["time_s"], paper["success_rate"], s=110,
                        facecolors="none", edgecolors=color, linewidths=2)  # fmt: skip
-    ax.scatter([], [], s=110, facecolors="none", edgecolors="k",
-               label="paper's weights")  # fmt: skip
+    if settings["paper"].any():  # no legend entry for a point that is not there
+        ax.scatter([], [], s=110, facecolors="none", edgecolors="k",
+                   label="paper's weights")  # fmt: skip
     ax.set_xlabel("mean time to goal of the successes [s]")
     ax.set_ylabel("success rate")
     ax.set_title("Pareto front: success rate vs time to goal", fontsize=10)

@@ -143,3 +143,34 @@ def test_pareto_mask_keeps_exactly_the_undominated_points():
     hi = [1.0, 0.9, 1.0, 0.5, math.nan]
     lo = [20.0, 10.0, 25.0, 5.0, 1.0]
     assert report.pareto_mask(hi, lo).tolist() == [True, True, False, True, False]
+
+
+def _legend(fig) -> list[str]:
+    return [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+
+
+def _paper_circles(fig) -> list[list[float]]:
+    """The points circled as the paper's weights (the open markers of size 110)."""
+    return [xy.tolist() for c in fig.axes[0].collections
+            if list(c.get_sizes()) == [110] for xy in c.get_offsets()]  # fmt: skip
+
+
+def test_the_paper_marker_and_its_legend_entry_only_when_its_weights_were_run(
+    tmp_path,
+):
+    from jaxnav.plot.report import plot_pareto
+
+    settings = report.settings_table(_synthetic())
+    paper = settings[settings["paper"]].iloc[0]
+    fig = plot_pareto(settings)
+    assert "paper's weights" in _legend(fig)
+    assert _paper_circles(fig) == [[paper["time_s"], paper["success_rate"]]]
+    table = _synthetic()
+    table = table[~((table["heading"] == 0.4) & (table["smooth"] == 0.2))]
+    fig = plot_pareto(report.settings_table(table))
+    assert "paper's weights" not in _legend(fig) and _paper_circles(fig) == []
+    assert _legend(fig) == ["p"]
+    table.to_parquet(tmp_path / "results.parquet")
+    res = report.write_report(tmp_path)
+    text = (res.out_dir / "report.md").read_text()
+    assert "## The paper's weights\n\nNot among the settings of this sweep." in text
