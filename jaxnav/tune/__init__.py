@@ -1,5 +1,7 @@
 """Tuning the DWA weights (JAX + optax).
 
+* :mod:`~jaxnav.tune.settings`: the ``[tune]`` table's settings and the loss's
+  weights, NumPy only (a tuning study is read without jax).
 * :mod:`~jaxnav.tune.closed_loop`: the loss of the closed loop itself (the mission
   scan with the soft DWA selection, replanning between chunks) and its gradient.
 * :mod:`~jaxnav.tune.search`: the multi-start gradient search (temperature
@@ -13,10 +15,12 @@
 
 The runner behind ``jaxnav tune`` is :mod:`jaxnav.experiments.tuning`. The names of
 the 0.1 module ``jaxnav.tune`` stay reachable here, deprecated, for one release
-(CHANGELOG.md).
+(CHANGELOG.md); they import their modules at the first lookup, so that importing
+this package imports no jax.
 """
 
 from jaxnav._compat import moved_names
-from jaxnav.tune import optimize, surrogate
 
-__getattr__ = moved_names("jaxnav.tune", (surrogate, optimize))
+__getattr__ = moved_names(
+    "jaxnav.tune", ("jaxnav.tune.surrogate", "jaxnav.tune.optimize")
+)

@@ -68,7 +68,9 @@ import numpy as np
 from jaxnav.control.clearance import lookup_clearance
 from jaxnav.control.dwa import LOOP_COMPILER_OPTIONS
 from jaxnav.mission import loop
+from jaxnav.mission.replan import Replanner
 from jaxnav.mission.spec import MissionConfig, MissionSpec
+from jaxnav.tune.settings import LossWeights
 from jaxnav.types import ClearanceMap, Weights
 
 __all__ = [
@@ -92,33 +94,6 @@ GRAD_COST = 3
 TERMS = ("arrival", "time", "final", "collision", "jerk")
 STATE_BOUND = 1e3  # bound of a mission's state cotangent at a chunk boundary
 _FAR = 1e6
-
-
-class LossWeights(NamedTuple):
-    """The loss's weights and shape parameters (leaves: new values never
-    recompile). See the module docstring."""
-
-    arrival: Array
-    time: Array
-    final: Array
-    collision: Array
-    jerk: Array
-    margin: Array  # [m] clearance below which the barrier grows
-    softness: Array  # [m] width of the barrier's softplus and the arrival sigmoid
-
-    @classmethod
-    def default(cls) -> LossWeights:
-        """The weights chosen by their correlation with the hard outcome
-        (``studies/tune_weights.py``, README): arrival 1, time 0, final 1,
-        collision 1, jerk 0; margin 0.1 m, softness 0.05 m."""
-        f = np.float32
-        return cls(f(1.0), f(0.0), f(1.0), f(1.0), f(0.0), f(0.1), f(0.05))
-
-    @classmethod
-    def every_term(cls) -> LossWeights:
-        """Every term on (arrival 1, time 1, final 0.5, collision 1, jerk 0.01)."""
-        f = np.float32
-        return cls(f(1.0), f(1.0), f(0.5), f(1.0), f(0.01), f(0.1), f(0.05))
 
 
 @dataclass(frozen=True, eq=False)
@@ -393,8 +368,6 @@ def loop_loss(
     Returns:
         A :class:`LoopLoss` (the forward pass stops once every mission is done).
     """
-    from jaxnav.mission.replan import Replanner  # NumPy side
-
     cfg = replace(group.cfg, soft=True, straight_through=straight_through)
     n = group.n
     specs = group.specs._replace(

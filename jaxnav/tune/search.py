@@ -48,7 +48,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import jax
@@ -57,11 +57,19 @@ import numpy as np
 import optax
 
 from jaxnav.atomic import atomic_path
-from jaxnav.tune.closed_loop import LossWeights, loop_loss, robot_steps
+from jaxnav.tune.closed_loop import loop_loss, robot_steps
+from jaxnav.tune.settings import (
+    ESTIMATORS,
+    OPTIMIZERS,
+    PARAMS,
+    SCHEDULES,
+    TuneSettings,
+)
 from jaxnav.types import Weights
 
 __all__ = [
     "ESTIMATORS",
+    "OPTIMIZERS",
     "PARAMS",
     "SCHEDULES",
     "TuneSettings",
@@ -83,73 +91,27 @@ __all__ = [
     "training_objective",
 ]
 
-PARAMS = ("log", "softplus")
-ESTIMATORS = ("soft", "straight_through")
-SCHEDULES = ("constant", "linear", "geometric")
 _MIN = 1e-4  # weights below this start at it
 
 
-@dataclass(frozen=True)
-class TuneSettings:
-    """The ``[tune]`` table (see :mod:`jaxnav.experiments.tuning`)."""
-
-    optimizer: str = "adam"  # any optax optimiser taking a learning rate
-    learning_rate: float = 0.1
-    steps: int = 20
-    batch_size: int = 8  # training missions per start and step
-    starts: int = 3  # start 0: the paper's weights; others log-uniform draws
-    seed: int = 0
-    temperature: tuple[float, float] = (1.0, 0.2)  # first and last step
-    schedule: str = "geometric"
-    param: str = "log"
-    clip: float = 1.0  # per-start gradient norm bound (0: none)
-    mission_clip: float = 0.0  # per-mission gradient bound, before the mean (0: none)
-    estimator: str = "soft"  # the loop's command: soft, or hard with the soft gradient
-    checkpoint_every: int = 5
-    select_every: int = 0  # also judge every start's weights every this many steps
-    exploit: float = 0.0  # restart jitter [log weight] of the starts judged below
-    #   the best candidate so far, at each select point (0: off)
-    init_low: float = 0.05  # the random starts' box (log-uniform)
-    init_high: float = 1.0
-    loss: LossWeights = field(default_factory=LossWeights.default)
-
-    def __post_init__(self):
-        if self.param not in PARAMS:
-            raise ValueError(f"TuneSettings.param must be one of {PARAMS}")
-        if self.schedule not in SCHEDULES:
-            raise ValueError(f"TuneSettings.schedule must be one of {SCHEDULES}")
-        if self.estimator not in ESTIMATORS:
-            raise ValueError(f"TuneSettings.estimator must be one of {ESTIMATORS}")
-        if self.exploit < 0 or (self.exploit > 0 and self.select_every <= 0):
-            raise ValueError(
-                "TuneSettings.exploit must be >= 0, and > 0 only with select_every > 0"
-            )
-        make_optimizer(self.optimizer, self.learning_rate)  # checks the name
-
-    def to_dict(self) -> dict:
-        d = asdict(self)
-        d["loss"] = {k: float(v) for k, v in self.loss._asdict().items()}
-        d["temperature"] = list(self.temperature)
-        return d
-
-
 def make_optimizer(name: str, learning_rate: float) -> optax.GradientTransformation:
-    """``optax.<name>(learning_rate)``, e.g. ``"adam"``, ``"sgd"``, ``"adamw"``.
+    """``optax.<name>(learning_rate)`` for a name of
+    :data:`~jaxnav.tune.settings.OPTIMIZERS`, e.g. ``"adam"``, ``"sgd"``, ``"adamw"``.
 
     Raises:
-        ValueError: no optax optimiser of that name takes a learning rate.
+        ValueError: the name is none of them, or this optax lacks it.
     """
-    fn = getattr(optax, name, None) if name.isidentifier() else None
+    fn = getattr(optax, name, None) if name in OPTIMIZERS else None
     try:
         opt = fn(learning_rate) if callable(fn) else None
         if isinstance(opt, optax.GradientTransformation):
-            opt.init(np.zeros(4, np.float32))  # e.g. chain(0.1) fails only here
+            opt.init(np.zeros(4, np.float32))  # a bad learning rate may fail only here
     except (TypeError, AttributeError, ValueError):
         opt = None
     if not isinstance(opt, optax.GradientTransformation):
         raise ValueError(
             f"optimizer = {name!r}: not an optax optimiser taking a learning rate "
-            f"(e.g. 'adam', 'sgd', 'adamw', 'lion')"
+            f"(one of {', '.join(OPTIMIZERS)})"
         )
     return opt
 

@@ -24,12 +24,20 @@ def _quadratic(target):
     return objective
 
 
-@pytest.mark.parametrize("name", ["adam", "sgd", "adamw", "lion", "rmsprop"])
-def test_any_optax_optimiser_by_name(name):
-    assert search.make_optimizer(name, 0.1) is not None
+@pytest.mark.parametrize("name", search.OPTIMIZERS)
+def test_every_listed_optimiser_builds_and_descends(name):
+    opt = search.make_optimizer(name, 0.05)
+    x = np.full(4, 2.0, np.float32)
+    state = opt.init(x)
+    for _ in range(3):  # on |x|^2: the updates lower it
+        updates, state = opt.update(2 * x, state, x)
+        x = x + np.asarray(updates)
+    assert np.sum(x**2) < 16.0
 
 
-@pytest.mark.parametrize("name", ["no_such", "chain", "__import__", "adam w"])
+@pytest.mark.parametrize(
+    "name", ["no_such", "chain", "__import__", "adam w", "ema", "clip", "lbfgs"]
+)
 def test_unknown_optimiser_names_are_refused(name):
     with pytest.raises(ValueError, match="optax optimiser"):
         search.make_optimizer(name, 0.1)
