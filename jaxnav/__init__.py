@@ -108,10 +108,10 @@ _EXPORTS: dict[str, str] = {
     "Surrogate": "tune.surrogate",
     "TuneConfig": "tune.surrogate",
     "fit": "tune.optimize",
-    "LossWeights": "tune.closed_loop",
+    "LossWeights": "tune.settings",
     "loop_loss": "tune.closed_loop",
-    "TuneSettings": "tune.search",
-    "load_tune_study": "experiments.tuning",
+    "TuneSettings": "tune.settings",
+    "load_tune_study": "experiments.tune_study",
     "run_tune": "experiments.tuning",
     # scenario and study files, sweeps, the random suite
     "load_scenario": "experiments.scenario",

@@ -409,7 +409,9 @@ def _add_tune(subparsers) -> None:
     p = subparsers.add_parser(
         "tune", help="tune the weights by gradient through the closed loop"
     )
-    p.add_argument("study", help="a tuning study .toml (jaxnav/experiments/tuning.py)")
+    p.add_argument(
+        "study", help="a tuning study .toml (jaxnav/experiments/tune_study.py)"
+    )
     p.add_argument(
         "--out",
         default="tune_out",

@@ -19,7 +19,8 @@ NUMPY_MODULES = sorted(
     [f"{layer}.{p.stem}" for layer in ("maps", "planning")
      for p in (PACKAGE / layer).glob("*.py") if p.stem != "__init__"]
     + ["types", "presets", "atomic", "control.reference", "experiments.config",
-       "experiments.scenario", "experiments.study", "experiments.astar_study", "memory"]
+       "experiments.scenario", "experiments.study", "experiments.astar_study",
+       "experiments.tune_study", "tune.settings", "memory"]
 )  # fmt: skip
 
 
@@ -135,6 +136,8 @@ def test_numpy_side_and_file_parsing_load_no_jax_at_run_time():
         + "import jaxnav\n"
         + "jaxnav.load_scenario('fig10')\n"
         + f"jaxnav.load_study({str(studies / 'weights_and_k.toml')!r})\n"
+        + "jaxnav.experiments.tune_study.parse_tune_study("
+        "{'suite': {'random': {'n': 1}}, 'holdout': {'random': {'n': 1}}})\n"
         + "jaxnav.plan(jaxnav.builtin_map('paper_15x15'), (14, 0), (0, 14))\n"
         + _NO_JAX
     )

@@ -66,10 +66,11 @@ class FolderBusyError(OSError):
 
 def versions() -> dict:
     """Versions of the software that produced a result, and the platform."""
-    import jax  # here, so that reading records needs no jax
+    # here, not at the top: the CLI reads and writes records (dumps) without jax
+    import jax
 
-    from jaxnav.batch import sweep_block
-    from jaxnav.control.dwa import EXACT
+    from jaxnav.batch import sweep_block  # jax: imported here, as jax above
+    from jaxnav.control.dwa import EXACT  # jax: imported here, as jax above
 
     return {
         "jax": jax.__version__,
