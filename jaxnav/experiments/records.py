@@ -22,15 +22,22 @@ Importing this module does not import jax (only :func:`versions` does).
 from __future__ import annotations
 
 import contextlib
+import errno
 import hashlib
 import json
 import math
+import os
 import platform
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
 import filelock
 import numpy as np
+
+try:
+    import fcntl
+except ImportError:  # Windows
+    fcntl = None
 
 from jaxnav import __version__
 from jaxnav.atomic import atomic_path
@@ -215,26 +222,77 @@ def folder_lock(
     """Hold the lock of an output folder (``folder/.jaxnav.lock``, created) for the
     block: a second run into the same folder waits for the first (``notify`` is
     told once) or, with ``wait=False``, fails. The lock is the operating system's
-    (``flock``), so a killed run never leaves it held.
+    (``flock``), so a killed run never leaves it held; the holder removes the file
+    when the block ends, so a finished run leaves none (a killed one leaves the
+    file, unheld: the next run takes it).
 
     Raises:
         FolderBusyError: ``wait=False`` and another run holds the lock.
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    lock = filelock.FileLock(folder / LOCK_NAME)
-    try:
-        lock.acquire(timeout=0)
-    except filelock.Timeout:
+    path = folder / LOCK_NAME
+    release = _take(path, block=False)
+    if release is None:
         if not wait:
             raise FolderBusyError(
                 f"{folder}: another jaxnav run is writing to this folder (it holds "
-                f"{folder / LOCK_NAME}); wait for it or use another --out"
-            ) from None
+                f"{path}); wait for it or use another --out"
+            )
         if notify is not None:
             notify(f"jaxnav: waiting for another run in {folder} to finish")
-        lock.acquire()
+        release = _take(path, block=True)
     try:
         yield
     finally:
-        lock.release()
+        release()
+
+
+def _take(path: Path, block: bool) -> Callable[[], None] | None:
+    """Lock the file at ``path``; returns the release, or ``None`` when another
+    process holds it and ``block`` is false."""
+    if fcntl is None:  # Windows: filelock's lock removes its file on release
+        lock = filelock.FileLock(path)
+        try:
+            lock.acquire(timeout=-1 if block else 0)
+        except filelock.Timeout:
+            return None
+        return lock.release
+    fd = _flock(path, block)
+    if fd is None:
+        return None
+
+    def release() -> None:
+        # removed while still held: a run that waits on this file finds it gone
+        # once it gets the lock and locks the next one (_flock), so no two runs
+        # ever hold a lock of the same folder
+        with contextlib.suppress(FileNotFoundError):
+            path.unlink()
+        os.close(fd)  # releases the flock
+
+    return release
+
+
+def _flock(path: Path, block: bool) -> int | None:
+    """A descriptor holding ``flock`` on the file at ``path`` now (created if
+    missing), or ``None``: another process holds it and ``block`` is false."""
+    while True:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | (0 if block else fcntl.LOCK_NB))
+        except OSError as err:
+            os.close(fd)
+            busy = (errno.EAGAIN, errno.EWOULDBLOCK, errno.EACCES)
+            if not block and err.errno in busy:  # another run holds it
+                return None
+            raise
+        except BaseException:  # e.g. Ctrl-C while waiting
+            os.close(fd)
+            raise
+        try:
+            same = os.path.samestat(os.fstat(fd), os.stat(path))
+        except FileNotFoundError:
+            same = False
+        if same:
+            return fd
+        os.close(fd)  # its holder removed this file while we waited: take the next

@@ -32,7 +32,7 @@ def test_reproduce_quick_writes_all_files(quick_run):
     for name in expected:
         assert (tmp_path / name).stat().st_size > 0
     temps = [p for p in tmp_path.rglob("*") if p.name.startswith(".")]
-    assert [p.name for p in temps] == [".jaxnav.lock"]  # no temporaries left
+    assert temps == []  # no temporaries, no lock file left
     assert (tmp_path / "fig10.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
     tables = list(_rows(tmp_path, "tables"))
     assert {r["table"] for r in tables} == {"I", "II", "III"}

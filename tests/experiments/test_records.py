@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 import math
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -115,4 +117,33 @@ def test_folder_lock_refuses_a_second_holder_without_waiting(tmp_path):
             with records.folder_lock(tmp_path / "out", wait=False):
                 pass
     with records.folder_lock(tmp_path / "out", wait=False):  # free again
-        pass
+        assert (tmp_path / "out" / records.LOCK_NAME).is_file()
+    assert list((tmp_path / "out").iterdir()) == []  # the holder removed its file
+
+
+def test_a_waiting_run_takes_the_lock_after_its_file_was_removed(tmp_path):
+    """The waiter blocks on the first holder's file, which that holder removes as it
+    leaves: the waiter must then hold the folder's new lock file, so a third run
+    is refused while the waiter is inside."""
+    out = tmp_path / "out"
+    waiting, inside, leave = (threading.Event() for _ in range(3))
+
+    def second():
+        with records.folder_lock(out, notify=lambda _: waiting.set()):
+            inside.set()
+            leave.wait(30)
+
+    with records.folder_lock(out):
+        thread = threading.Thread(target=second)
+        thread.start()
+        assert waiting.wait(30)
+        time.sleep(0.2)  # let it block on this holder's file
+    try:
+        assert inside.wait(30)
+        with pytest.raises(records.FolderBusyError):
+            with records.folder_lock(out, wait=False):
+                pass
+    finally:
+        leave.set()
+        thread.join(30)
+    assert not (out / records.LOCK_NAME).exists()

@@ -112,8 +112,8 @@ def test_interrupted_sweep_keeps_finished_chunks_and_resumes(
     with pytest.raises(KeyboardInterrupt):
         sweep.run_study(st, tmp_path / "out", progress=False)
     files = sorted(p.name for p in (tmp_path / "out").rglob("*") if p.is_file())
-    files.remove(records.LOCK_NAME)  # the folder's lock file stays
-    assert files == ["part-00000.parquet", "study.json"]  # no temporaries, no table
+    # no temporaries, no table, no lock file (its holder removed it as it left)
+    assert files == ["part-00000.parquet", "study.json"]
     monkeypatch.setattr(sweep, "run_chunk", original)
     done = sweep.run_study(st, tmp_path / "out", progress=False)
     assert done.n_resumed == 1
@@ -252,4 +252,4 @@ def test_two_concurrent_sweeps_into_one_folder_both_finish(tmp_path):
     table = pd.read_parquet(tmp_path / "out" / "results.parquet")
     assert table["mission"].tolist() == [0, 1, 2]
     leftovers = [p.name for p in (tmp_path / "out").rglob(".*") if p.is_file()]
-    assert leftovers == [records.LOCK_NAME]  # no temporaries
+    assert leftovers == []  # no temporaries, no lock file
