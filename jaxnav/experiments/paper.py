@@ -2,10 +2,12 @@
 seeded random study.
 
 :func:`reproduce` writes into ``out_dir``: ``tables.csv`` (Tables I-III, traditional
-vs improved A* on the built-in 15x15, 30x30, 45x45 maps), ``fig7.png`` ...
-``fig10.png``, ``fig10.gif``, ``random_scenarios.csv`` (one row per mission of
+vs improved A* on the built-in 15x15, 30x30, 45x45 maps), ``fig4.png`` ...
+``fig6.png`` (both A* paths on each of those maps), ``fig7.png`` ... ``fig10.png``,
+``fig10.gif``, ``random_scenarios.csv`` (one row per mission of
 :func:`~jaxnav.experiments.random_suite.random_study`), ``random_summary.csv``,
-``results.json`` and ``report.md``, every file atomically. Progress goes to stderr.
+``results.json`` and ``report.md`` (every figure embedded, every table at most 10
+columns wide), every file atomically. Progress goes to stderr.
 
 Resuming: each of the three stages (A* tables, figure runs, random study) is a
 :func:`~jaxnav.experiments.records.stage` in ``out_dir/stages/<name>.json``, reused by
@@ -41,12 +43,25 @@ from jaxnav.planning import astar
 from jaxnav.planning.geometry import polyline_curvature, turn_angles
 from jaxnav.planning.route import A_STAR_KINDS, planner_options
 from jaxnav.plot import mission as plot_mission
+from jaxnav.plot.grid import plot_plans
 from jaxnav.presets import PAPER_WEIGHTS
 from jaxnav.types import Weights
 
 __all__ = ["reproduce", "astar_tables", "figure_runs", "report"]
 
-_FIGURE_FILES = ("fig7.png", "fig8.png", "fig9.png", "fig10.png", "fig10.gif")
+_PLAN_COLORS = {"traditional": "tab:purple", "improved": "tab:red"}
+_ASTAR_FIGURES = {"I": 4, "II": 5, "III": 6}  # Table -> the paper's figure of its map
+# the files of the figure stage and their captions in report.md
+_FIGURE_CAPTIONS = {
+    "fig7.png": "Fig. 7: discs on both A* paths (the paper as written)",
+    "fig8.png": "Fig. 8: traditional DWA, improved DWA and improved DWA with the "
+    "planning aids around a wide obstacle group",
+    "fig9.png": "Fig. 9: improved A* polyline vs the fusion trajectory, and their "
+    "curvature",
+    "fig10.png": "Fig. 10: four pop-up discs, as written and with the planning aids",
+    "fig10.gif": "Fig. 10 as an animation (the paper as written)",
+}
+_FIGURE_FILES = tuple(_FIGURE_CAPTIONS)
 _FIGURE_COLUMNS = (
     "reason",
     "failure",
@@ -59,8 +74,10 @@ _FIGURE_COLUMNS = (
 )
 
 
-def astar_tables(repeats: int = 20) -> list[dict]:
-    """Tables I-III: traditional vs improved A* on the built-in paper maps.
+def astar_tables(repeats: int = 20, figures: Path | None = None) -> list[dict]:
+    """Tables I-III: traditional vs improved A* on the built-in paper maps, and,
+    into the folder ``figures``, the paper's Figs. 4-6 (``fig4.png`` ...
+    ``fig6.png``): on each map both paths, drawn from the same plans.
 
     Returns one row per (map, planner): median planning time over ``repeats`` calls,
     path length [m], turning points, nodes expanded.
@@ -70,12 +87,14 @@ def astar_tables(repeats: int = 20) -> list[dict]:
     for table, name in zip(("I", "II", "III"), sorted(problems), strict=False):
         grid = builtin_map(name)
         start, goal = problems[name]
+        plans = []
         for planner in A_STAR_KINDS:
             opts = planner_options(planner)
             times = []
             for _ in range(repeats):
                 res = astar.plan(grid, start, goal, opts)
                 times.append(res.time_s)
+            plans.append((f"{planner} A*", res, _PLAN_COLORS[planner]))
             rows.append(
                 {
                     "table": table,
@@ -88,7 +107,17 @@ def astar_tables(repeats: int = 20) -> list[dict]:
                     "success": res.success,
                 }
             )
+        if figures is not None:
+            file, caption = _astar_figure(table, name)
+            plot_plans(grid, plans, Path(figures) / file, caption)
     return rows
+
+
+def _astar_figure(table: str, name: str) -> tuple[str, str]:
+    """The file and caption of the figure of Table ``table``'s map ``name``."""
+    k = _ASTAR_FIGURES[table]
+    caption = f"Fig. {k} (Table {table}): traditional vs improved A* on {name}"
+    return f"fig{k}.png", caption
 
 
 def _planner_record(config: str) -> dict:
@@ -180,28 +209,61 @@ def figure_runs(out: Path, cfg: MissionConfig, progress: bool) -> dict:
     return results
 
 
+# the random study's summary in report.md, a table per group of columns (all of
+# them are in random_summary.csv)
+_SUMMARY_TABLES = (
+    ("Outcomes", ("n", "success_rate", "collision_rate", "stuck_rate",
+                  "timeout_rate", "collisions_at_rest", "main_failure")),
+    ("Blocked routes", ("blocked_rate", "stuck_blocked_rate",
+                        "success_rate_unblocked")),
+    ("Time, length and smoothness", ("n_common_success", "time_s_common",
+                                     "path_length_common", "mean_abs_dw_common",
+                                     "curvature_common", "time_s_success",
+                                     "path_length_success")),
+)  # fmt: skip
+
+
+def _image(file: str, caption: str) -> str:
+    return f"![{caption}]({file})"  # relative: the report renders where it lies
+
+
 def report(tables, figs, study, versions, settings, barn_rows=None) -> str:
-    """The text of ``report.md``."""
+    """The text of ``report.md``: every figure of the folder embedded (relative
+    paths), every table at most 10 columns wide (the CSV files hold them whole)."""
     rows, summary, info = study
     fig_rows = [
         {"run": k, **{f: v[f] for f in _FIGURE_COLUMNS}} for k, v in figs.items()
     ]
     turn_angles_deg = [round(a, 1) for a in figs["fig9"]["polyline_turn_angles_deg"]]
+    maps = {r["table"]: r["map"] for r in tables}
+    astar_figures = [_image(*_astar_figure(t, maps[t])) for t in _ASTAR_FIGURES]
+    summary_tables = []
+    for title, columns in _SUMMARY_TABLES:
+        summary_tables += [
+            f"### {title}",
+            to_markdown(summary, columns=("config", "method", *columns)),
+        ]
     parts = [
         "# jaxnav reproduce report",
         f"Settings: `{json.dumps(settings)}`  \nVersions: `{json.dumps(versions)}`",
         "## Tables I-III: traditional vs improved A* (built-in maps; the paper's "
         "maps are not published, see jaxnav/maps/paper_maps.toml)",
         to_markdown(tables),
+        "## Figs. 4-6: the paths of Tables I-III",
+        "Both A* paths on each map (dotted: the cell path; solid: the final path "
+        "through its key nodes; the legend gives each one's key nodes, turns and "
+        "length).",
+        *astar_figures,
         "## Figs. 7-10 (built-in scenarios jaxnav/scenarios/fig*.toml)",
         "Each run as the paper wrote it (every aid off) and, `_aids`, with the "
         "planning aids (configuration-space A*, route guidance, recovery, "
-        "replanning; jaxnav/mission/planner.py). The PNGs show the paper's runs "
+        "replanning; jaxnav/mission/planner.py). The figures show the paper's runs "
         "(Figs. 8 and 10 beside the aided ones).",
         to_markdown(fig_rows),
         "Fig. 7 discs within 0.7 m of each A* path (traditional, improved): "
         f"`{figs['fig7']['discs_on_path']}`. Fig. 9 improved A* turn angles [deg]: "
         f"`{turn_angles_deg}`.",
+        *(_image(f, c) for f, c in _FIGURE_CAPTIONS.items()),
         "## Random scenarios",
         f"Inputs: `{json.dumps(info)}`. Weights (alpha, beta, gamma, phi) = "
         f"{tuple(PAPER_WEIGHTS)}; the traditional-DWA methods use phi = 0. Each "
@@ -209,8 +271,9 @@ def report(tables, figs, study, versions, settings, barn_rows=None) -> str:
         "(`aids`). Time, length, |dw| and curvature `_common` are means over the "
         "scenarios that all three methods of the configuration solved; `_success` "
         "over each method's own successes; `main_failure` the most common failure "
-        "class.",
-        to_markdown(summary),
+        "class. Every column is also in `random_summary.csv`, one row per method, "
+        "and every mission in `random_scenarios.csv`.",
+        *summary_tables,
         "`blocked_rate`: scenarios whose discs, at their spawn points, cut every route "
         "(configuration space of robot centres with gap >= safety, 0.1 m raster); "
         "`stuck_blocked_rate`: stuck missions among them (unavoidable without "
@@ -331,7 +394,12 @@ def _reproduce(out: Path, quick: bool, progress: bool, fresh: bool, barn_dir):
     resumed = []
     reps = settings["a_star_repeats"]
     tables, hit = records.stage(
-        out, "tables", {"repeats": reps}, lambda: astar_tables(reps), fresh=fresh
+        out,
+        "tables",
+        {"repeats": reps},
+        lambda: astar_tables(reps, out),
+        [f"fig{k}.png" for k in _ASTAR_FIGURES.values()],
+        fresh,
     )
     resumed += ["tables"] * hit
     records.write_text(out / "tables.csv", to_csv(tables))

@@ -13,7 +13,7 @@ from matplotlib.figure import Figure
 from jaxnav.atomic import atomic_path
 from jaxnav.maps.grid import GridMap
 
-__all__ = ["draw_grid", "plot_plan"]
+__all__ = ["draw_grid", "plot_plan", "plot_plans"]
 
 
 def draw_grid(ax, grid: GridMap) -> None:
@@ -68,6 +68,51 @@ def plot_plan(grid: GridMap, result, path, title: str | None = None) -> Path:
         else:
             title += f": no path ({result.reason})"
     ax.set_title(title, fontsize=9)
+    return _save(fig, path)
+
+
+def plot_plans(grid: GridMap, plans, path, title: str) -> Path:
+    """Write a PNG of several plans on one map (e.g. traditional vs improved A*,
+    the paper's Figs. 4-6): each plan's cell path (dotted) and its final path
+    through its key nodes, the legend giving each one's key nodes, turns and
+    length.
+
+    Args:
+        grid: the map that was planned on.
+        plans: ``(label, PlanResult, color)`` triples
+            (:class:`jaxnav.planning.astar.PlanResult`).
+        path: output file (``.png``).
+        title: figure title.
+
+    Returns:
+        The written path.
+    """
+    path = Path(path)
+    fig = Figure(figsize=(6, 6 * grid.rows / max(grid.cols, 1) + 0.8))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    draw_grid(ax, grid)
+    ends = None
+    for label, result, color in plans:
+        if not result.success:
+            ax.plot([], [], " ", label=f"{label}: no path ({result.reason})")
+            continue
+        ax.plot(*result.xy.T, ":", color=color, lw=1.0)
+        key = result.key_xy
+        ax.plot(*key.T, "o-", color=color, ms=4, lw=1.8,
+                label=f"{label}: {len(key)} key nodes, {result.turns} turns, "
+                f"{result.length:.2f} m")  # fmt: skip
+        ends = key[0], key[-1]
+    if ends is not None:
+        ax.plot(*ends[0], "s", color="tab:green", ms=8, label="start")
+        ax.plot(*ends[1], "*", color="tab:orange", ms=12, label="goal")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.08), fontsize=8,
+              framealpha=0.9)  # fmt: skip
+    ax.set_title(title, fontsize=9)
+    return _save(fig, path)
+
+
+def _save(fig: Figure, path: Path) -> Path:
     fig.tight_layout()
     try:
         with atomic_path(path) as tmp:

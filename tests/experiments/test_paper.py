@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 
 import pytest
 
@@ -13,6 +14,16 @@ from jaxnav.experiments.random_suite import CONFIGS, METHODS
 
 def _rows(folder, name):
     return csv.DictReader((folder / f"{name}.csv").read_text().splitlines())
+
+
+def _markdown_tables(text):
+    """The header cells of every Markdown table in ``text``."""
+    lines = text.splitlines()
+    return [
+        [c.strip() for c in line.strip().strip("|").split("|")]
+        for k, line in enumerate(lines)
+        if line.startswith("|") and not (k and lines[k - 1].startswith("|"))
+    ]
 
 
 @pytest.fixture(scope="module")
@@ -25,9 +36,10 @@ def quick_run(tmp_path_factory):
 
 def test_reproduce_quick_writes_all_files(quick_run):
     tmp_path, result = quick_run
-    expected = {"tables.csv", "fig7.png", "fig8.png", "fig9.png", "fig10.png",
-                "fig10.gif", "random_scenarios.csv", "random_summary.csv",
-                "results.json", "report.md"}  # fmt: skip
+    expected = {"tables.csv", "fig4.png", "fig5.png", "fig6.png", "fig7.png",
+                "fig8.png", "fig9.png", "fig10.png", "fig10.gif",
+                "random_scenarios.csv", "random_summary.csv", "results.json",
+                "report.md"}  # fmt: skip
     assert expected <= set(result["files"])
     for name in expected:
         assert (tmp_path / name).stat().st_size > 0
@@ -47,6 +59,18 @@ def test_reproduce_quick_writes_all_files(quick_run):
     assert saved["versions"]["jax"] and saved["settings"]["quick"] is True
     report = (tmp_path / "report.md").read_text()
     assert "Tables I-III" in report and "Random scenarios" in report
+    # every figure of the folder is embedded by its relative path, and only those
+    embedded = re.findall(r"!\[[^\]]+\]\(([^)]+)\)", report)
+    figures = sorted(p.name for p in tmp_path.glob("*") if p.suffix in (".png", ".gif"))
+    assert sorted(embedded) == figures and len(embedded) >= 7
+    assert {"fig4.png", "fig5.png", "fig6.png"} <= set(embedded)
+    for name in ("fig4.png", "fig5.png", "fig6.png"):
+        assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # every table at most 10 columns wide; the summary's columns all shown somewhere
+    headers = _markdown_tables(report)
+    assert len(headers) >= 5 and max(len(h) for h in headers) <= 10, headers
+    shown = {c for h in headers for c in h}
+    assert set(summary[0]) <= shown, set(summary[0]) - shown
     # the figure scenarios behave as the paper's figures claim, as the paper wrote
     # the method and with the planning aids
     figs = result["figures"]
