@@ -135,7 +135,7 @@ def test_numpy_side_and_file_parsing_load_no_jax_at_run_time():
         + "".join(f"import jaxnav.{m}\n" for m in NUMPY_MODULES)
         + "import jaxnav\n"
         + "jaxnav.load_scenario('fig10')\n"
-        + f"jaxnav.load_study({str(studies / 'weights_and_k.toml')!r})\n"
+        + f"jaxnav.load_study({str(studies / 'sweeps' / 'weights_and_k.toml')!r})\n"
         + "jaxnav.experiments.tune_study.parse_tune_study("
         "{'suite': {'random': {'n': 1}}, 'holdout': {'random': {'n': 1}}})\n"
         + "jaxnav.plan(jaxnav.builtin_map('paper_15x15'), (14, 0), (0, 14))\n"

@@ -73,7 +73,7 @@ class LossWeights(NamedTuple):
     @classmethod
     def default(cls) -> LossWeights:
         """The weights chosen by their correlation with the hard outcome
-        (``studies/tune_weights.py``, README): arrival 1, time 0, final 1,
+        (``studies/tuning/tune_weights.py``, README): arrival 1, time 0, final 1,
         collision 1, jerk 0; margin 0.1 m, softness 0.05 m."""
         f = np.float32
         return cls(f(1.0), f(0.0), f(1.0), f(1.0), f(0.0), f(0.1), f(0.05))

@@ -53,5 +53,5 @@ def test_a_barn_sweep_applies_the_protocol_and_scores_each_run(tmp_path):
 
 @pytest.mark.slow
 def test_the_barn_study_file_reads_the_real_folder(shared_data):
-    st = load_study(STUDIES / "barn.toml")
+    st = load_study(STUDIES / "barn" / "barn.toml")
     assert st.barn.worlds == barn.TEST_WORLDS and st.barn.radius == 0.2

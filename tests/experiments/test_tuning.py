@@ -274,7 +274,12 @@ def _step(path: Path) -> int:
         return -1
 
 
-STUDIES = Path(__file__).resolve().parents[2] / "studies"
+STUDIES = Path(__file__).resolve().parents[2] / "studies" / "tuning"
+
+
+def test_the_tuning_studies_live_in_studies_tuning():
+    found = sorted(STUDIES.parent.rglob("tune*.toml"))
+    assert found and all(p.parent == STUDIES for p in found), found
 
 
 @pytest.mark.parametrize("name", sorted(p.name for p in STUDIES.glob("tune*.toml")))

@@ -16,7 +16,7 @@ similar density (jaxnav/maps/paper_*.map, start and goal in paper_maps.toml).
   Key-node segments are more conservative (they may not touch blocked cells), so a
   small gap remains by construction.
 
-    python studies/paper_astar.py [--quick] [--repeats N] [--out DIR]
+    python studies/paper/paper_astar.py [--quick] [--repeats N] [--out DIR]
 """
 
 from __future__ import annotations

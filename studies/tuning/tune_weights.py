@@ -3,15 +3,15 @@
 
 For ``--settings`` weight settings (the paper's and log-uniform draws in
 [0.01, 1]^4, seeded), on the hold-out suite of a tuning study (``[holdout]`` of
-``studies/tune.toml`` by default, its first ``--missions`` missions of each group):
-the soft closed loop's loss terms (:mod:`jaxnav.tune.closed_loop`, forward only, at
-``--temperature``) and the hard DWA's outcome (success, collision, time to goal) of
-every (setting, mission). Prints the Spearman correlation of each term, and of the
-loss with the study's ``[tune.loss]`` weights, with the hard outcomes: across the
-settings (each averaged over the missions: what a tuner compares) and across the
+``studies/tuning/tune.toml`` by default, its first ``--missions`` missions of each
+group): the soft closed loop's loss terms (:mod:`jaxnav.tune.closed_loop`, forward
+only, at ``--temperature``) and the hard DWA's outcome (success, collision, time to
+goal) of every (setting, mission). Prints the Spearman correlation of each term, and
+of the loss with the study's ``[tune.loss]`` weights, with the hard outcomes: across
+the settings (each averaged over the missions: what a tuner compares) and across the
 (setting, mission) pairs. Writes ``OUT/loss_correlation.json``.
 
-Usage: ``studies/tune_weights.py [--study FILE] [--settings 12] [--missions 20]``
+Usage: ``studies/tuning/tune_weights.py [--study FILE] [--settings 12] [--missions 20]``
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ the jackal robot on BARN's 50 test worlds. The table (``ablation.md``, printed)
 gives success, collision rate, mean time of the successes and, for BARN, the mean
 score per variant and suite, with the machine and versions.
 
-    python studies/ablation.py [--quick] [--n 100] [--seed 0] [--barn DIR]
+    python studies/aids/ablation.py [--quick] [--n 100] [--seed 0] [--barn DIR]
                                [--out ablation_out]
 """
 
@@ -79,7 +79,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="4 variants, 20 scenarios")
     ap.add_argument("--n", type=int, default=100, help="random scenarios per suite")
     ap.add_argument("--seed", type=int, default=0, help="first random seed")
-    ap.add_argument("--barn", default=str(Path(__file__).resolve().parents[2]
+    ap.add_argument("--barn", default=str(Path(__file__).resolve().parents[3]
                                           / "shared" / "data" / "barn"))  # fmt: skip
     ap.add_argument("--out", default="ablation_out")
     args = ap.parse_args(argv)

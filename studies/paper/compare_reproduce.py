@@ -11,7 +11,7 @@ plotted data rendered by the same matplotlib), and byte equality is reported bes
 package restructuring (issue 8); both reports are read with the new paths, and the
 renames are printed, so no other text difference can hide.
 
-Usage: ``python studies/compare_reproduce.py DIR_A DIR_B`` (exit status 1 on any
+Usage: ``python studies/paper/compare_reproduce.py DIR_A DIR_B`` (exit status 1 on any
 difference).
 """
 

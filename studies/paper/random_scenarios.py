@@ -4,7 +4,7 @@ Traditional A* + traditional DWA vs improved A* + traditional DWA vs the fusion 
 Head_smooth, on the same seeded 30x30 scenarios (see
 jaxnav.experiments.random_suite.random_study).
 
-Usage: python studies/random_scenarios.py [--n 200] [--seed 0] [--max-steps 1200]
+Usage: python studies/paper/random_scenarios.py [--n 200] [--seed 0] [--max-steps 1200]
        [--density 0.1] [--placement passable|legacy] [--out DIR]
 """
 
