@@ -4,7 +4,7 @@
 The ``paper`` preset takes the values the paper gives (section IV): linear velocity
 resolution 0.02 m/s, angular 0.5 deg/s, predict time 3 s, safety distance 0.2 m,
 alpha 0.4, beta 0.1, gamma 0.5, v in [0, 1] m/s, linear acceleration 0.2 m/s^2,
-|w| <= 20 deg/s, angular acceleration 50 deg/s^2, dynamic obstacle radius 0.3 m.
+``|w|`` <= 20 deg/s, angular acceleration 50 deg/s^2, dynamic obstacle radius 0.3 m.
 
 The paper leaves these open; the values chosen here are:
 
@@ -21,7 +21,7 @@ The paper leaves these open; the values chosen here are:
 
 The ``jackal`` preset is the robot of the BARN benchmark (a Clearpath Jackal; see
 ``../shared/data/barn/README.md`` and :mod:`jaxnav.maps.barn`) with move_base-like
-limits, as issue 9's protocol fixes them: v in [0, 0.5] m/s and |w| <= 1.57 rad/s
+limits, as issue 9's protocol fixes them: v in [0, 0.5] m/s and ``|w|`` <= 1.57 rad/s
 (BARN's DWA baseline: ``max_vel_x 0.5``, ``max_vel_theta 1.57``), accelerations
 2.0 m/s^2 and 3.14 rad/s^2 (the issue's values: BARN's baseline lets move_base
 command 10 m/s^2 and 20 rad/s^2, which the real robot does not follow), braking

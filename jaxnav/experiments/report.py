@@ -120,7 +120,7 @@ def _mean(s) -> float:
 
 def settings_table(table: pd.DataFrame) -> pd.DataFrame:
     """Per planner and weight setting: missions, success and collision rates,
-    means over the successes (time to goal, path length, mean |dw|), BARN's score
+    means over the successes (time to goal, path length, mean ``|dw|``), BARN's score
     where the table has it, ``paper`` (the paper's weights), ``pareto`` (on the
     front of success rate vs time within its planner) and ``pareto_all``."""
     paper = paper_weights()

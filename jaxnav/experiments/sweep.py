@@ -332,9 +332,10 @@ def run_chunk(rows, specs, cmaps, shape, cfg, chunk: int, cases, options, mesh=N
     and return its result rows (:data:`RESULT_COLUMNS`).
 
     Every call has the same shape: on CPU the chunk runs in blocks of
-    :func:`jaxnav.batch.block_size` missions per device (:func:`~jaxnav.batch.
-    sweep_block`), the last one padded, so a row does not depend on the device
-    count; elsewhere the chunk is padded to ``chunk`` and split over the devices.
+    :func:`jaxnav.batch.block_size` missions per device
+    (:func:`~jaxnav.batch.sweep_block`), the last one padded, so a row does not
+    depend on the device count; elsewhere the chunk is padded to ``chunk`` and split
+    over the devices.
     """
     block = sweep_block()
     if block is not None:  # the same calls in every chunk of the study
