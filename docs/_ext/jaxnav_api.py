@@ -16,7 +16,9 @@ resolve against its own module. This extension adds:
   line shown on its package's page) links to the one documented jaxnav object of
   that name, if there is exactly one;
 * a module's generated page is removed when the module is (it would be left out of
-  every toctree);
+  every toctree), and the API pages are read again on every build: Sphinx does not
+  see a docstring or ``jaxnav._EXPORTS`` change, so an incremental build would keep
+  the old text;
 * each object is documented once, in the module that defines it: a module's
   re-export (in its ``__all__``), a NamedTuple's generated field properties
   ("Alias for field number 0") and a class attribute that the class docstring's
@@ -46,12 +48,13 @@ from sphinx.util.docutils import SphinxDirective
 
 import jaxnav
 
-# the layers of jaxnav/__init__.py's table, bottom up, and what each holds
+# what each layer holds (a layer without a title here is titled by the first line of
+# its docstring); the tables follow the layers' order, jaxnav._SUBMODULES
 _LAYERS = {
-    "maps": "Grid maps and map files (NumPy)",
-    "planning": "The A* family, key nodes, routes (NumPy)",
     "types": "Pytrees and static configuration",
     "presets": "The paper's and BARN's robot, weights and configuration",
+    "maps": "Grid maps and map files (NumPy)",
+    "planning": "The A* family, key nodes, routes (NumPy)",
     "control": "The DWA step for one robot and one weight setting (JAX)",
     "mission": "The closed loop: specs, the planning aids, simulate",
     "batch": "Every vmap over robots, weight settings and missions",
@@ -78,6 +81,11 @@ def _summary(name: str) -> str:
     return first.replace("``", "")
 
 
+def _first_line(module: str) -> str:
+    doc = inspect.getdoc(importlib.import_module(module)) or module
+    return doc.split("\n")[0].rstrip(".")
+
+
 class ExportsTable(SphinxDirective):
     """``jaxnav-exports``: the top-level names, one table per layer."""
 
@@ -85,13 +93,10 @@ class ExportsTable(SphinxDirective):
         by_layer: dict[str, list[str]] = {}
         for name, module in jaxnav._EXPORTS.items():
             by_layer.setdefault(module.split(".")[0], []).append(name)
-        unknown = sorted(set(by_layer) - set(_LAYERS))
-        if unknown:  # a new layer: name it in _LAYERS
-            raise self.error(f"jaxnav-exports: no title for layer(s) {unknown}")
+        rank = {layer: i for i, layer in enumerate(jaxnav._SUBMODULES)}
         out: list[nodes.Node] = []
-        for layer, title in _LAYERS.items():
-            if layer not in by_layer:
-                continue
+        for layer in sorted(by_layer, key=lambda x: (rank.get(x, len(rank)), x)):
+            title = _LAYERS.get(layer) or _first_line(f"jaxnav.{layer}")
             out.append(nodes.rubric(text=f"{title} (jaxnav.{layer})"))
             out.append(self._table(sorted(by_layer[layer], key=str.lower)))
         return out
@@ -313,9 +318,15 @@ def _context(app, config):
             page.unlink()
 
 
+def _api_pages(app, env, added, changed, removed) -> list[str]:
+    """Every page the docstrings or ``jaxnav._EXPORTS`` make: read them again."""
+    return [doc for doc in env.found_docs if doc.startswith("api/")]
+
+
 def setup(app):
     app.add_directive("jaxnav-exports", ExportsTable)
     app.connect("config-inited", _context)
+    app.connect("env-get-outdated", _api_pages)
     app.connect("missing-reference", _resolve)
     app.connect("autodoc-skip-member", _skip)
     # before napoleon's, which would read the type's docstring as Google style
