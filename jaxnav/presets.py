@@ -43,24 +43,34 @@ from __future__ import annotations
 
 import math
 
-from jaxnav.types import DWAConfig, RobotParams, Weights, float32_leaves
+from jaxnav.types import DWAConfig, RobotParams, SensorParams, Weights, float32_leaves
 
 __all__ = [
     "PAPER_OBSTACLE_RADIUS",
     "PAPER_ROBOT",
     "PAPER_WEIGHTS",
     "JACKAL_ROBOT",
+    "JACKAL_FAST_ROBOT",
+    "SENSOR",
+    "SENSOR_BEAMS",
+    "TRACK_ALPHA",
+    "TRACK_BETA",
+    "TRACK_COAST",
     "config_from_resolutions",
     "paper_robot",
     "paper_weights",
     "paper_config",
     "jackal_robot",
     "jackal_config",
+    "jackal_fast_robot",
+    "jackal_fast_config",
     "PRESETS",
     "preset",
 ]
 
 PAPER_OBSTACLE_RADIUS = 0.3  # [m] radius of the paper's dynamic obstacles
+JACKAL_FAST_PREDICT = 1.5  # [s] jackal_fast's prediction time
+JACKAL_FAST_LOOKAHEAD = 2.0 * JACKAL_FAST_PREDICT  # [m] v_max T
 PAPER_ROBOT = RobotParams(
     v_min=0.0,
     v_max=1.0,
@@ -87,6 +97,31 @@ JACKAL_ROBOT = RobotParams(
     safety=0.1,
     clearance_cap=1.0,
 )
+# the Jackal at its full speed (jackal_fast_config: why its window is sampled so)
+JACKAL_FAST_ROBOT = JACKAL_ROBOT._replace(
+    v_max=2.0, w_max=2.0, acc_v=2.0, acc_w=3.0, brake_v=2.0, brake_w=3.0,
+    clearance_cap=JACKAL_FAST_LOOKAHEAD,
+)  # fmt: skip
+# The Jackal's lidar as the Jackal simulator describes it (a Hokuyo UST-10: 720
+# samples over +-2.35619 rad, 0.1-30 m, 50 Hz, so a scan at every step of 0.1 s),
+# noise-free, with BARN's costmap ranges (jackal_helper/configs/params/
+# costmap_common_params.yaml: obstacle_range 2.5 m, raytrace_range 3.0 m).
+SENSOR = SensorParams(
+    fov=4.712389,
+    range_min=0.1,
+    range_max=30.0,
+    noise=0.0,
+    dropout=0.0,
+    mark_range=2.5,
+    clear_range=3.0,
+    period=0.0,  # every step
+)
+SENSOR_BEAMS = 720
+# the disc tracker of a sensed robot (jaxnav.sense.tracks): its alpha-beta filter's
+# gains (critically damped: beta = alpha^2 / (2 - alpha); it settles on a constant
+# velocity within about 2 s of scans at 10 Hz while damping the centre's jitter from
+# the beams' spacing) and how long [s] a track without returns is kept
+TRACK_ALPHA, TRACK_BETA, TRACK_COAST = 0.4, 0.1, 1.0
 
 
 def _count(width: float, resolution: float) -> int:
@@ -168,9 +203,23 @@ def jackal_config() -> DWAConfig:
     return DWAConfig(dt=0.1, predict_time=2.0, n_v=5, n_w=21, max_obstacles=4)
 
 
+def jackal_fast_robot() -> RobotParams:
+    """:data:`JACKAL_FAST_ROBOT` as float32 leaves."""
+    return float32_leaves(JACKAL_FAST_ROBOT)
+
+
+def jackal_fast_config() -> DWAConfig:
+    """dt 0.1 s, predict time :data:`JACKAL_FAST_PREDICT` s, 5 x 21 = 105 samples, 4
+    dynamic obstacle slots (module docstring: why)."""
+    return DWAConfig(
+        dt=0.1, predict_time=JACKAL_FAST_PREDICT, n_v=5, n_w=21, max_obstacles=4
+    )
+
+
 PRESETS = {
     "paper": (paper_robot, paper_weights, paper_config),
     "jackal": (jackal_robot, paper_weights, jackal_config),
+    "jackal_fast": (jackal_fast_robot, paper_weights, jackal_fast_config),
 }
 
 

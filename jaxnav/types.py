@@ -12,6 +12,7 @@ Units are SI: metres, seconds, radians; angles from +x toward +y in the map fram
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, NamedTuple, TypeVar
 
@@ -27,9 +28,12 @@ __all__ = [
     "State",
     "Obstacles",
     "ClearanceMap",
+    "OccupancyGrid",
     "KeyNodes",
     "Route",
+    "SensorParams",
     "DWAConfig",
+    "SensorConfig",
     "NORMALIZATIONS",
     "ADMISSIBILITY",
 ]
@@ -96,6 +100,23 @@ class ClearanceMap(NamedTuple):
     resolution: Array  # [] [m/cell]
 
 
+class OccupancyGrid(NamedTuple):
+    """An occupancy grid on the JAX side (from
+    :func:`jaxnav.maps.occupancy.make_occupancy`): the true world the simulated
+    lidar casts against, or the robot's own map built from its scans.
+
+    ``cells[row, col]`` covers the world square of side ``resolution`` whose corner
+    is ``origin + (col, row) * resolution`` (the convention of
+    :mod:`jaxnav.maps.grid`); the outermost ring of cells is the map border
+    (blocked). Values: :data:`jaxnav.maps.occupancy.UNKNOWN`, ``FREE``, ``DISC``,
+    ``OCCUPIED`` and ``BORDER``.
+    """
+
+    cells: Array  # [rows, cols] uint8
+    origin: Array  # [2] [m] world corner of cell (0, 0)
+    resolution: Array  # [] [m/cell]
+
+
 class KeyNodes(NamedTuple):
     """Guidance points from the global planner, padded to a fixed count.
 
@@ -113,6 +134,20 @@ class Route(NamedTuple):
     xy: Array  # [max_points, 2] float32 [m]
     s: Array  # [max_points] float32 arc length from the first point [m]
     n_valid: Array  # [] int32, >= 1
+
+
+class SensorParams(NamedTuple):
+    """The simulated 2-D lidar of one robot and how its scans build the robot's map
+    (:mod:`jaxnav.sense`); the ``[sensor]`` table of scenario and study files."""
+
+    fov: Array  # [rad] field of view, centred on the heading
+    range_min: Array  # [m] returns nearer than this are too close (REP 117: -inf)
+    range_max: Array  # [m] no return within this is +inf (REP 117)
+    noise: Array  # [m] Gaussian sigma added to each range
+    dropout: Array  # probability that a beam returns nothing
+    mark_range: Array  # [m] a return within this marks its cell occupied
+    clear_range: Array  # [m] a beam clears the cells it passes up to this
+    period: Array  # [s] time between scans (1 / rate, at least one step)
 
 
 def float32_leaves(params: _Leaves) -> _Leaves:
@@ -178,4 +213,67 @@ class DWAConfig:
         if not (0.0 <= self.dist_turn < 1e3):
             raise ValueError(
                 f"DWAConfig.dist_turn must be in [0, 1000) rad, got {self.dist_turn!r}"
+            )
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """What fixes the shapes of the sensed loop (a static argument): the lidar's
+    beam count, how far its cast looks, and the robot's local clearance window
+    (:mod:`jaxnav.sense`). Built for a group of missions on the NumPy side
+    (:func:`jaxnav.mission.spec.sensor_config`), which guarantees that ``steps``
+    covers every beam to ``reach`` and that the window covers what the robot's
+    obstacle terms read.
+
+    Attributes:
+        beams: beams per scan.
+        steps: grid cells a beam's cast crosses at most: enough for ``reach`` at
+            ``cell`` (:func:`jaxnav.sense.lidar.cells_crossed`).
+        cell: [m] the maps' resolution (the robot's map has the map's cells).
+        subdivision: clearance-field cells per map cell along each axis (odd; the
+            true field's, :func:`jaxnav.maps.clearance.subdivision`).
+        window: map cells along each side of the local clearance field around the
+            robot.
+        cap: [m] the local clearance is exact below this and ``cap`` beyond
+            (more than the largest radius + safety of the group).
+        discs: the nearest discs the lidar tests.
+        noisy: draw range noise and dropout (some mission has noise or dropout).
+    """
+
+    beams: int = 720
+    steps: int = 32
+    cell: float = 0.15
+    subdivision: int = 1
+    window: int = 48
+    cap: float = 0.5
+    discs: int = 4
+    noisy: bool = False
+
+    @property
+    def stencil(self) -> int:
+        """Field cells of the local clearance's stencil on each side: every square
+        nearer than ``cap`` lies within it."""
+        return int(math.ceil(self.cap / (self.cell / self.subdivision) - 1e-9)) + 1
+
+    @property
+    def margin(self) -> int:
+        """Map cells the local clearance reads beyond its window on each side."""
+        return -(-self.stencil // self.subdivision)
+
+    @property
+    def block(self) -> int:
+        """Map cells along each side of what the local clearance reads: the world's
+        and the robot's maps have at least this many along each axis."""
+        return self.window + 2 * self.margin
+
+    def __post_init__(self):
+        if min(self.beams, self.steps, self.subdivision, self.window, self.discs) < 1:
+            raise ValueError(
+                f"SensorConfig: beams, steps, subdivision, window and discs must be "
+                f">= 1, got {self.beams}, {self.steps}, {self.subdivision}, "
+                f"{self.window}, {self.discs}"
+            )
+        if not (self.cell > 0 and self.cap > 0):
+            raise ValueError(
+                f"SensorConfig: need cell > 0 and cap > 0, got {self.cell}, {self.cap}"
             )
