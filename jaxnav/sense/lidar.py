@@ -1,0 +1,255 @@
+"""The simulated 2-D lidar of one robot (JAX): exact ranges against the grid's cell
+boundaries and the discs' circles.
+
+A scan has ``beams`` beams at the angles ``theta + linspace(-fov / 2, fov / 2,
+beams)`` (:func:`beam_angles`) from the robot centre. :func:`cast` finds each
+beam's first hit:
+
+* the grid (an :class:`~jaxnav.types.OccupancyGrid` with its ring of blocked border
+  cells): a voxel walk (Amanatides and Woo's DDA) through the cells the beam crosses,
+  ``steps`` of them (static), so a beam is exact up to the distance those cells
+  cover (:func:`jaxnav.maps.occupancy.cells_crossed`); the range is the distance at
+  which the beam enters the first occupied cell;
+* the discs: the ray-circle intersection in closed form (the stable form of the
+  quadratic's smaller root).
+
+:func:`measure` turns the hits into what the sensor reports: Gaussian noise of
+sigma ``noise`` on each range and a beam lost with probability ``dropout`` (drawn
+from a key, so the same key gives the same scan), then REP 117's conventions: no
+return within ``range_max`` (or a lost beam) reads ``+inf`` and a return nearer
+than ``range_min`` ``-inf`` (:func:`rep117`). Inside the loop the readings stay
+finite (:data:`FAR`), as everything the loop differentiates must.
+
+Batching: :mod:`jaxnav.batch` vmaps :func:`cast` with everything else of a mission.
+Its batching rule runs the robots in groups of :data:`GROUP` rather than as one
+vectorised walk over every beam of the batch: a walk carries seven numbers per
+beam from step to step, and for a group they stay in the CPU's caches (measured:
+about 1.9x faster on 2 cores at 1,024 robots, docs/notes.md). Results are the same.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax import lax
+from jax.custom_batching import custom_vmap
+
+from jaxnav.maps.occupancy import OCCUPIED
+from jaxnav.types import Obstacles, OccupancyGrid, SensorParams
+
+__all__ = [
+    "FAR",
+    "NONE",
+    "GRID",
+    "GROUP",
+    "Cast",
+    "Reading",
+    "beam_angles",
+    "cast",
+    "measure",
+    "rep117",
+]
+
+Array = Any
+FAR = 1e9  # [m] no hit within the cast (a finite stand-in for +inf)
+NONE, GRID = -1, 0  # what a beam hit first; disc j of the cast is 1 + j
+GROUP = 8  # robots whose walks run together under vmap (see the module docstring)
+_BIG = 1e30  # [m] a walk's next boundary along an axis it never crosses
+
+
+class Cast(NamedTuple):
+    """The first hit of each beam (geometry only, before the sensor's noise)."""
+
+    dist: Array  # f32[beams] [m] distance to the first hit (FAR: none in reach)
+    kind: Array  # int32[beams] NONE, GRID, or 1 + j for disc j
+    cell: Array  # int32[beams] flat index of the grid cell hit (-1: none or a disc)
+
+
+class Reading(NamedTuple):
+    """What the sensor reports for each beam (finite: see :func:`rep117`)."""
+
+    range: Array  # f32[beams] [m] FAR: no return; 0: too close
+    kind: Array  # int32[beams] what the return came from (NONE: no usable return)
+    too_close: Array  # bool[beams] a return nearer than range_min
+    cell: Array  # int32[beams] the grid cell a noise-free return came from (-1)
+
+
+def beam_angles(theta, fov, beams: int):
+    """f32[beams] [rad]: ``theta + linspace(-fov / 2, fov / 2, beams)``."""
+    frac = jnp.linspace(-0.5, 0.5, beams, dtype=jnp.float32) if beams > 1 else None
+    if frac is None:  # linspace's single point is its start
+        frac = jnp.full((1,), -0.5, jnp.float32)
+    return theta + fov * frac
+
+
+def _walk(x, y, cos, sin, grid: OccupancyGrid, steps: int):
+    """``(f32[n], int32[n])``: the distance [m] at which each beam from ``(x, y)``
+    enters its first occupied cell within ``steps`` crossed cells (:data:`FAR` if
+    none), and that cell's flat index (-1 if none)."""
+    rows, cols = grid.cells.shape
+    flat = jnp.asarray(grid.cells).reshape(-1)
+    res = grid.resolution
+    u = (x - grid.origin[0]) / res  # the start in cell units
+    v = (y - grid.origin[1]) / res
+    col0, row0 = jnp.floor(u), jnp.floor(v)
+    ac, as_ = jnp.abs(cos), jnp.abs(sin)
+    along_x, along_y = ac > 1e-12, as_ > 1e-12
+    dx = jnp.where(along_x, res / jnp.where(along_x, ac, 1.0), _BIG)  # per column
+    dy = jnp.where(along_y, res / jnp.where(along_y, as_, 1.0), _BIG)
+    next_x = jnp.where(cos >= 0, col0 + 1.0 - u, u - col0) * dx  # first boundary
+    next_y = jnp.where(sin >= 0, row0 + 1.0 - v, v - row0) * dy
+    step_c = jnp.where(cos >= 0, 1, -1).astype(jnp.int32)
+    step_r = jnp.where(sin >= 0, 1, -1).astype(jnp.int32)
+    inside = (col0 >= 0) & (col0 < cols) & (row0 >= 0) & (row0 < rows)
+    start = jnp.where(inside, row0 * cols + col0, -1.0).astype(jnp.int32)
+
+    def body(carry, _):
+        col, row, tx, ty, t_in, dist, cell = carry
+        c = jnp.clip(col, 0, cols - 1)
+        r = jnp.clip(row, 0, rows - 1)
+        here = r * cols + c
+        blocked = flat[here] >= OCCUPIED  # OCCUPIED or BORDER
+        blocked = blocked | (col < 0) | (col >= cols) | (row < 0) | (row >= rows)
+        first = blocked & (dist >= FAR)
+        dist = jnp.where(first, t_in, dist)
+        cell = jnp.where(first, here, cell)
+        by_x = tx <= ty
+        t_in = jnp.minimum(tx, ty)
+        col = col + jnp.where(by_x, step_c, 0)
+        row = row + jnp.where(by_x, 0, step_r)
+        tx = jnp.where(by_x, tx + dx, tx)
+        ty = jnp.where(by_x, ty, ty + dy)
+        return (col, row, tx, ty, t_in, dist, cell), None
+
+    n = cos.shape[0]
+    col = jnp.broadcast_to(col0.astype(jnp.int32), (n,))
+    row = jnp.broadcast_to(row0.astype(jnp.int32), (n,))
+    dist = jnp.where(start < 0, 0.0, FAR) * jnp.ones((n,), jnp.float32)
+    cell = jnp.broadcast_to(start, (n,))
+    init = (col, row, next_x, next_y, jnp.zeros((n,), jnp.float32), dist, cell)
+    carry, _ = lax.scan(body, init, None, length=steps)
+    return carry[5], carry[6]
+
+
+def _disc_hits(x, y, cos, sin, discs: Obstacles):
+    """f32[D, n]: distance [m] along each beam to each active disc's circle
+    (:data:`FAR` if it misses; 0 from inside the disc)."""
+    ox = discs.xy[:, 0:1] - x  # [D, 1]
+    oy = discs.xy[:, 1:2] - y
+    b = ox * cos[None] + oy * sin[None]  # [D, n] along-beam distance of the centre
+    c = ox * ox + oy * oy - discs.radius[:, None] ** 2  # > 0: the start is outside
+    disc = b * b - c
+    root = jnp.sqrt(jnp.maximum(disc, 0.0))
+    # the smaller root b - sqrt(b^2 - c) as c / (b + sqrt(.)): no cancellation
+    t = c / jnp.where(b + root > 0, b + root, 1.0)
+    hit = (disc >= 0) & (b > 0) & discs.active[:, None]
+    t = jnp.where(hit, t, FAR)
+    return jnp.where((c <= 0) & discs.active[:, None], 0.0, t)
+
+
+def _cast_one(xy, angles, grid: OccupancyGrid, discs: Obstacles, steps: int) -> Cast:
+    cos, sin = jnp.cos(angles), jnp.sin(angles)
+    d_grid, cell = _walk(xy[0], xy[1], cos, sin, grid, steps)
+    d_disc = _disc_hits(xy[0], xy[1], cos, sin, discs)
+    j = jnp.argmin(d_disc, axis=0)
+    d_best = jnp.min(d_disc, axis=0)
+    disc_first = d_best < d_grid
+    dist = jnp.where(disc_first, d_best, d_grid)
+    kind = jnp.where(disc_first, 1 + j, jnp.where(d_grid < FAR, GRID, NONE))
+    cell = jnp.where(kind == GRID, cell, -1)
+    return Cast(
+        dist.astype(jnp.float32), kind.astype(jnp.int32), cell.astype(jnp.int32)
+    )
+
+
+def _make_cast(steps: int):
+    @custom_vmap
+    def run(xy, angles, grid, discs):
+        return _cast_one(xy, angles, grid, discs, steps)
+
+    @run.def_vmap
+    def _run_batched(axis_size, in_batched, *args):
+        # map the per-robot inputs over the batch in groups; the shared ones (a
+        # common map) stay outside the loop
+        leaves, tree = jax.tree.flatten(args)
+        flags = jax.tree.leaves(in_batched)
+        mapped = [a for a, f in zip(leaves, flags, strict=True) if f]
+
+        def one(m):
+            it = iter(m)
+            full = [next(it) if f else a for a, f in zip(leaves, flags, strict=True)]
+            return _cast_one(*jax.tree.unflatten(tree, full), steps)
+
+        out = lax.map(one, mapped, batch_size=min(GROUP, axis_size))
+        return out, jax.tree.map(lambda _: True, out)
+
+    return run
+
+
+_CASTS: dict[int, Any] = {}
+
+
+def cast(xy, angles, grid: OccupancyGrid, discs: Obstacles, steps: int) -> Cast:
+    """The first hit of each beam from ``xy`` (one robot).
+
+    Args:
+        xy: f32[2] the sensor's position [m] (the robot centre).
+        angles: f32[beams] beam angles [rad] (:func:`beam_angles`).
+        grid: the world's ringed occupancy grid
+            (:func:`jaxnav.maps.occupancy.make_occupancy`).
+        discs: discs (``xy`` f32[D, 2], ``radius`` f32[D], ``active`` bool[D];
+            ``vel`` is not read).
+        steps: static, cells crossed per beam: the cast is exact up to the
+            distance they cover (:func:`jaxnav.maps.occupancy.cells_crossed`),
+            and a beam that hits nothing in them reads :data:`FAR`.
+
+    Returns:
+        A :class:`Cast`. A start inside an occupied cell, outside the grid or inside
+        a disc gives distance 0.
+    """
+    run = _CASTS.get(steps)
+    if run is None:
+        run = _CASTS[steps] = _make_cast(steps)
+    return run(xy, angles, grid, discs)
+
+
+def measure(hits: Cast, params: SensorParams, key=None) -> Reading:
+    """What the sensor reports for ``hits``: noise and dropout (when ``key`` is given),
+    then ``range_max`` and ``range_min`` (module docstring).
+
+    Args:
+        hits: :func:`cast`'s result.
+        params: the sensor (``noise`` [m] sigma, ``dropout`` probability,
+            ``range_min``, ``range_max`` [m]).
+        key: a PRNG key for the noise and the dropout (``None``: neither).
+
+    Returns:
+        A :class:`Reading` (finite).
+    """
+    r = hits.dist
+    lost = jnp.zeros(r.shape, bool)
+    if key is not None:
+        k_noise, k_drop = jax.random.split(key)
+        r = r + params.noise * jax.random.normal(k_noise, r.shape, jnp.float32)
+        lost = jax.random.uniform(k_drop, r.shape, jnp.float32) < params.dropout
+    none = (hits.kind == NONE) | (hits.dist > params.range_max) | lost
+    none = none | (r > params.range_max)
+    close = ~none & (r < params.range_min)
+    kind = jnp.where(none | close, NONE, hits.kind)
+    r = jnp.where(none, FAR, jnp.where(close, 0.0, r))
+    cell = (
+        jnp.where(kind == GRID, hits.cell, -1)
+        if key is None
+        else -jnp.ones_like(hits.cell)
+    )
+    return Reading(r.astype(jnp.float32), kind.astype(jnp.int32), close, cell)
+
+
+def rep117(reading: Reading):
+    """f32[beams]: the ranges as REP 117 writes them: ``+inf`` no return within
+    ``range_max``, ``-inf`` too close, else the range [m]."""
+    inf = jnp.float32(jnp.inf)
+    out = jnp.where(reading.range >= FAR, inf, reading.range)
+    return jnp.where(reading.too_close, -inf, out)
