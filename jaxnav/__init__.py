@@ -103,6 +103,9 @@ _EXPORTS: dict[str, str] = {
     "simulate_missions": "batch",
     "simulate_flat": "batch",
     "simulate_list": "batch",
+    "scan": "batch",
+    "scans": "batch",
+    "Scan": "batch",
     # gradient tuning
     "Episode": "tune.surrogate",
     "Surrogate": "tune.surrogate",

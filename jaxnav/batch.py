@@ -20,6 +20,9 @@ config do). Axis order: weight settings, then robots.
   maps and weight settings for it.
 * :func:`map_episodes`: a per-episode function (the tuning loss of
   :mod:`jaxnav.tune`, passed in) over a batch of episodes.
+* :func:`scans`: lidar scans (:mod:`jaxnav.sense.lidar`) of a batch of poses in one
+  world; :func:`scan`: one scan of a :class:`~jaxnav.maps.grid.GridMap`, NumPy in
+  and out (``jaxnav scan``).
 * :func:`local_mesh`: the 1-D :class:`~jax.sharding.Mesh` of this process's devices;
   :func:`simulate_flat` and :func:`simulate_list` take ``mesh=`` to shard the batch
   axis of each chunk over it (``shard_map``: every device runs the vmapped missions
@@ -42,6 +45,7 @@ Inputs are stacked on the NumPy side (:func:`jaxnav.mission.spec.stack_pytrees`,
 from __future__ import annotations
 
 import functools
+from typing import NamedTuple
 
 import jax
 import numpy as np
@@ -51,14 +55,19 @@ from jax.sharding import PartitionSpec as P
 from jaxnav._compat import moved_names
 from jaxnav.control import dwa
 from jaxnav.maps import clearance as _clearance
+from jaxnav.maps import occupancy as _occupancy
 from jaxnav.mission import loop
 from jaxnav.mission import spec as _spec
 from jaxnav.mission.chunks import chunk_steps, run_together
+from jaxnav.presets import SENSOR, SENSOR_BEAMS
+from jaxnav.sense import lidar
 from jaxnav.types import (
     ClearanceMap,
     DWAConfig,
     Obstacles,
+    OccupancyGrid,
     RobotParams,
+    SensorParams,
     State,
     Weights,
 )
@@ -77,6 +86,9 @@ __all__ = [
     "CPU_BLOCK",
     "block_size",
     "sweep_block",
+    "Scan",
+    "scans",
+    "scan",
 ]
 
 _COMPILER_OPTIONS = dwa.COMPILER_OPTIONS  # the bare DWA step
@@ -178,8 +190,8 @@ def select_controls_flat(
 # -------------------------------------------------------------------- missions
 
 
-def _mission_one(spec, cmap, weights, cfg):
-    return loop.mission(spec, cmap, weights, cfg)
+def _mission_one(spec, maps, weights, cfg):
+    return loop.mission(spec, maps[0], weights, cfg, maps[1])
 
 
 @functools.partial(
@@ -187,7 +199,9 @@ def _mission_one(spec, cmap, weights, cfg):
     static_argnames=("cfg", "per_robot_map"),
     compiler_options=_LOOP_OPTIONS,
 )
-def simulate_missions(specs, cmap, weights, cfg, per_robot_map: bool = False):
+def simulate_missions(
+    specs, cmap, weights, cfg, per_robot_map: bool = False, world=None
+):
     """Whole missions for ``R`` robots (scenarios) under each of ``W`` weight settings.
 
     Args:
@@ -197,7 +211,10 @@ def simulate_missions(specs, cmap, weights, cfg, per_robot_map: bool = False):
             (leading ``R``).
         weights: :class:`Weights` with leaves f32[W].
         cfg: static :class:`~jaxnav.mission.spec.MissionConfig`.
-        per_robot_map: static; whether ``cmap`` has a leading robot axis.
+        per_robot_map: static; whether ``cmap`` (and ``world``) has a leading robot
+            axis.
+        world: the true :class:`~jaxnav.types.OccupancyGrid` the lidar casts
+            against (a sensed ``cfg`` only), shared or per robot as ``cmap``.
 
     Returns:
         ``(metrics, trajectories)``: :class:`~jaxnav.mission.loop.MissionMetrics`
@@ -208,16 +225,17 @@ def simulate_missions(specs, cmap, weights, cfg, per_robot_map: bool = False):
     map_axis = 0 if per_robot_map else None
     over_robots = jax.vmap(one, in_axes=(0, map_axis, None))
     over_weights = jax.vmap(over_robots, in_axes=(None, None, 0))
-    return over_weights(specs, cmap, weights)
+    return over_weights(specs, (cmap, world), weights)
 
 
 @functools.partial(
-    jax.jit, static_argnames=("per_robot_map",), compiler_options=_LOOP_OPTIONS
+    jax.jit, static_argnames=("cfg", "per_robot_map"), compiler_options=_LOOP_OPTIONS
 )
-def _init_flat(specs, cmap, per_robot_map):
-    return jax.vmap(loop.init_carry, in_axes=(0, 0 if per_robot_map else None))(
-        specs, cmap
-    )
+def _init_flat(specs, maps, cfg, per_robot_map):
+    def one(spec, m):
+        return loop.init_carry(spec, m[0], cfg, m[1])
+
+    return jax.vmap(one, in_axes=(0, 0 if per_robot_map else None))(specs, maps)
 
 
 @functools.partial(
@@ -225,10 +243,21 @@ def _init_flat(specs, cmap, per_robot_map):
     static_argnames=("cfg", "n_steps", "per_robot_map"),
     compiler_options=_LOOP_OPTIONS,
 )
-def _advance_flat(carry, specs, cmap, weights, cfg, n_steps, per_robot_map):
-    one = functools.partial(loop.advance, cfg=cfg, n_steps=n_steps)
+def _advance_flat(carry, specs, maps, weights, cfg, n_steps, per_robot_map):
     map_axis = 0 if per_robot_map else None
-    return jax.vmap(one, in_axes=(0, 0, map_axis, 0))(carry, specs, cmap, weights)
+    return jax.vmap(_advance_one(cfg, n_steps), in_axes=(0, 0, map_axis, 0))(
+        carry, specs, maps, weights
+    )
+
+
+def _advance_one(cfg, n_steps):
+    """``advance(carry, spec, maps, weights)`` of one mission, ``maps = (cmap,
+    world)`` (``world``: ``None`` unless sensed)."""
+
+    def one(carry, spec, maps, weights):
+        return loop.advance(carry, spec, maps[0], weights, cfg, n_steps, maps[1])
+
+    return one
 
 
 def simulate_flat(
@@ -241,6 +270,7 @@ def simulate_flat(
     replanner=None,
     mesh: Mesh | None = None,
     block: int | None = None,
+    world=None,
 ):
     """A flat batch of ``B`` missions, stopped early once all are done.
 
@@ -270,6 +300,9 @@ def simulate_flat(
             depend on the device count (bit for bit on CPU).
             ``replanner`` must then offer ``part(lo, hi)``, as
             :class:`~jaxnav.mission.replan.Replanner` does. ``None``: one call.
+        world: the true :class:`~jaxnav.types.OccupancyGrid` the lidar casts
+            against (a sensed ``cfg`` only): shared, or stacked per mission as
+            ``cmap`` (:func:`jaxnav.maps.occupancy.stack_occupancy`).
 
     Returns:
         ``(metrics, trajectories, steps_run)``: NumPy
@@ -277,39 +310,40 @@ def simulate_flat(
         f32[B, max_steps + 1, 6] (:data:`~jaxnav.mission.loop.TRAJECTORY_COLUMNS`)
         and the number of scan steps actually executed (the longest call's).
     """
+    maps = (cmap, world)
     if block is not None:
         return _simulate_blocks(
-            specs, cmap, weights, cfg, per_robot_map, chunk, replanner, mesh, block
+            specs, maps, weights, cfg, per_robot_map, chunk, replanner, mesh, block
         )
     if mesh is not None:
         size = padded_size(int(np.shape(specs.goal)[0]), mesh.size)
-        return _simulate_sharded(specs, cmap, weights, cfg, per_robot_map, chunk,
+        return _simulate_sharded(specs, maps, weights, cfg, per_robot_map, chunk,
                                  replanner, mesh, size)  # fmt: skip
-    return _simulate_one(specs, cmap, weights, cfg, per_robot_map, chunk, replanner)
+    return _simulate_one(specs, maps, weights, cfg, per_robot_map, chunk, replanner)
 
 
-def _simulate_one(specs, cmap, weights, cfg, per_robot_map, chunk, replanner,
+def _simulate_one(specs, maps, weights, cfg, per_robot_map, chunk, replanner,
                   size=None):  # fmt: skip
     """:func:`simulate_flat` on one device, unsharded, in one call (of ``size``
     missions: ``B`` padded with missions done from the start; default ``B``)."""
-    run = _one_run(specs, cmap, weights, cfg, per_robot_map, chunk, replanner, size)
+    run = _one_run(specs, maps, weights, cfg, per_robot_map, chunk, replanner, size)
     return run_together([run])[0]
 
 
-def _one_run(specs, cmap, weights, cfg, per_robot_map, chunk, replanner, size):
+def _one_run(specs, maps, weights, cfg, per_robot_map, chunk, replanner, size):
     """:func:`_simulate_one` as a run for :func:`~jaxnav.mission.chunks.
     run_together` (a generator that returns its result)."""
     n = int(np.shape(specs.goal)[0])
     n_pad = 0 if size is None else size - n
     if n_pad:
-        specs, cmap, weights = _pad_batch(specs, cmap, weights, n_pad, per_robot_map)
-    carry = _init_flat(specs, cmap, per_robot_map)
+        specs, maps, weights = _pad_batch(specs, maps, weights, n_pad, per_robot_map)
+    carry = _init_flat(specs, maps, cfg, per_robot_map)
     if n_pad:
         carry = _done_from(carry, n)
     first = np.asarray(loop.trajectory_row(carry))[:, None]
 
     def advance(c, sp):
-        return _advance_flat(c, sp, cmap, weights, cfg, chunk, per_robot_map)
+        return _advance_flat(c, sp, maps, weights, cfg, chunk, per_robot_map)
 
     carry, rows, steps_run = yield from chunk_steps(
         advance, carry, specs, cfg.max_steps, chunk, replanner
@@ -370,9 +404,11 @@ def _sharded(mesh: Mesh, cfg, n_steps: int, per_robot_map: bool):
     b, rep = P(BATCH_AXIS), P()
     map_spec = b if per_robot_map else rep
     map_axis = 0 if per_robot_map else None
-    init = jax.vmap(loop.init_carry, in_axes=(0, map_axis))
-    one = functools.partial(loop.advance, cfg=cfg, n_steps=n_steps)
-    advance = jax.vmap(one, in_axes=(0, 0, map_axis, 0))
+    def init_one(spec, m):
+        return loop.init_carry(spec, m[0], cfg, m[1])
+
+    init = jax.vmap(init_one, in_axes=(0, map_axis))
+    advance = jax.vmap(_advance_one(cfg, n_steps), in_axes=(0, 0, map_axis, 0))
     init = jax.shard_map(init, mesh=mesh, in_specs=(b, map_spec), out_specs=b)
     advance = jax.shard_map(
         advance, mesh=mesh, in_specs=(b, b, map_spec, b), out_specs=(b, b)
@@ -403,40 +439,40 @@ def _pad(tree, n_pad: int):
     )
 
 
-def _pad_batch(specs, cmap, weights, n_pad: int, per_robot_map: bool):
-    """``(specs, cmap, weights)`` as NumPy, each mission's leaves (and its map, when
+def _pad_batch(specs, maps, weights, n_pad: int, per_robot_map: bool):
+    """``(specs, maps, weights)`` as NumPy, each mission's leaves (and its maps, when
     per mission) with the last mission repeated ``n_pad`` times."""
-    cmap = _pad(cmap, n_pad) if per_robot_map else cmap
-    return _pad(specs, n_pad), cmap, _pad(weights, n_pad)
+    maps = _pad(maps, n_pad) if per_robot_map else maps
+    return _pad(specs, n_pad), maps, _pad(weights, n_pad)
 
 
-def _simulate_sharded(specs, cmap, weights, cfg, per_robot_map, chunk, replanner,
+def _simulate_sharded(specs, maps, weights, cfg, per_robot_map, chunk, replanner,
                       mesh, size):  # fmt: skip
     """:func:`simulate_flat` over ``mesh`` in one call of ``size`` missions (``B``
     padded with missions done from the start)."""
-    run = _sharded_run(specs, cmap, weights, cfg, per_robot_map, chunk, replanner,
+    run = _sharded_run(specs, maps, weights, cfg, per_robot_map, chunk, replanner,
                        mesh, size)  # fmt: skip
     return run_together([run])[0]
 
 
-def _sharded_run(specs, cmap, weights, cfg, per_robot_map, chunk, replanner, mesh,
+def _sharded_run(specs, maps, weights, cfg, per_robot_map, chunk, replanner, mesh,
                  size):  # fmt: skip
     """:func:`_simulate_sharded` as a run for :func:`~jaxnav.mission.chunks.
     run_together`."""
     n = int(np.shape(specs.goal)[0])
     n_pad = size - n
-    specs, cmap, weights = _pad_batch(specs, cmap, weights, n_pad, per_robot_map)
+    specs, maps, weights = _pad_batch(specs, maps, weights, n_pad, per_robot_map)
     init, advance_fn, shard, map_shard = _sharded(mesh, cfg, chunk, per_robot_map)
     # host arrays are placed explicitly (with several processes jit refuses them)
-    cmap = jax.device_put(cmap, map_shard)
+    maps = jax.device_put(maps, map_shard)
     weights = jax.device_put(weights, shard)
-    carry = init(jax.device_put(specs, shard), cmap)
+    carry = init(jax.device_put(specs, shard), maps)
     if n_pad:  # the padding missions are done from the start (they never step)
         carry = _done_from(carry, n)
     first = np.asarray(loop.trajectory_row(carry))[:, None]
 
     def advance(c, sp):  # a no-op put for arrays already there
-        return advance_fn(*jax.device_put((c, sp), shard), cmap, weights)
+        return advance_fn(*jax.device_put((c, sp), shard), maps, weights)
 
     carry, rows, steps_run = yield from chunk_steps(
         advance, carry, specs, cfg.max_steps, chunk, replanner
@@ -451,7 +487,7 @@ def _done_from(carry, n: int):
     return carry
 
 
-def _simulate_blocks(specs, cmap, weights, cfg, per_robot_map, chunk, replanner,
+def _simulate_blocks(specs, maps, weights, cfg, per_robot_map, chunk, replanner,
                      mesh, block):  # fmt: skip
     """:func:`simulate_flat` in blocks of ``block_size`` missions per device, each
     padded to the same shape and run until its own missions are done; two in flight
@@ -469,7 +505,7 @@ def _simulate_blocks(specs, cmap, weights, cfg, per_robot_map, chunk, replanner,
                 return jax.tree.map(lambda a: np.asarray(a)[lo:hi], tree)
 
             rp = None if replanner is None else replanner.part(lo, hi)
-            sub = (part(specs), part(cmap) if per_robot_map else cmap, part(weights))
+            sub = (part(specs), part(maps) if per_robot_map else maps, part(weights))
             if mesh is None:
                 yield _one_run(*sub, cfg, per_robot_map, chunk, rp, per_call)
             else:
@@ -492,6 +528,7 @@ def simulate_list(
     replanner=None,
     mesh=None,
     block=None,
+    worlds=None,
 ):
     """:func:`simulate_flat` of missions given as lists, each with its own map and
     weight setting.
@@ -505,6 +542,8 @@ def simulate_list(
         chunk: scan steps per compiled call.
         shape: ``(rows, cols)`` of the stacked fields.
         replanner, mesh, block: as for :func:`simulate_flat`.
+        worlds: ``B`` :class:`~jaxnav.types.OccupancyGrid` (a sensed ``cfg`` only),
+            padded to one shape (:func:`~jaxnav.maps.occupancy.stack_occupancy`).
 
     Returns:
         As :func:`simulate_flat`.
@@ -519,6 +558,7 @@ def simulate_list(
         replanner=replanner,
         mesh=mesh,
         block=block,
+        world=None if worlds is None else _occupancy.stack_occupancy(worlds),
     )
 
 
@@ -545,6 +585,102 @@ def map_episodes(fn, weights, episodes, cmap, *shared, per_episode_map=False):
     map_axis = 0 if per_episode_map else None
     in_axes = (None, 0, map_axis) + (None,) * len(shared)
     return jax.vmap(fn, in_axes=in_axes)(weights, episodes, cmap, *shared)
+
+
+# ------------------------------------------------------------------------ lidar
+
+
+@functools.partial(
+    jax.jit, static_argnames=("beams", "steps"), compiler_options=_COMPILER_OPTIONS
+)
+def scans(poses, world: OccupancyGrid, discs: Obstacles, params: SensorParams,
+          beams: int, steps: int, keys=None) -> lidar.Reading:  # fmt: skip
+    """Lidar scans of ``P`` robots in one world (:mod:`jaxnav.sense.lidar`).
+
+    Args:
+        poses: f32[P, 3] sensor poses ``[x, y, theta]`` [m, m, rad].
+        world: the shared :class:`~jaxnav.types.OccupancyGrid`.
+        discs: per robot, the discs it sees (leaves with a leading ``P``).
+        params: the shared :class:`~jaxnav.types.SensorParams`.
+        beams: static beams per scan.
+        steps: static cells a beam's cast crosses
+            (:func:`jaxnav.maps.occupancy.cells_crossed`).
+        keys: uint32[P, 2] keys of the noise and dropout, or ``None`` (neither).
+
+    Returns:
+        A :class:`~jaxnav.sense.lidar.Reading` with leaves ``[P, beams]``.
+    """
+
+    def one(pose, d, key):
+        angles = lidar.beam_angles(pose[2], params.fov, beams)
+        return lidar.measure(lidar.cast(pose[:2], angles, world, d, steps), params,
+                             key)  # fmt: skip
+
+    if keys is None:
+        return jax.vmap(lambda p, d: one(p, d, None))(poses, discs)
+    return jax.vmap(one)(poses, discs, keys)
+
+
+class Scan(NamedTuple):
+    """One lidar scan (:func:`scan`), NumPy."""
+
+    angles: np.ndarray  # float [beams] [rad]
+    ranges: np.ndarray  # float [beams] [m]: +inf no return, -inf too close (REP 117)
+    kind: np.ndarray  # int [beams] -1 none, 0 the map, 1 + j disc j of ``discs``
+
+
+def scan(
+    grid,
+    pose,
+    beams: int = SENSOR_BEAMS,
+    fov: float = SENSOR.fov,
+    range_min: float = SENSOR.range_min,
+    range_max: float = SENSOR.range_max,
+    discs=(),
+    noise: float = 0.0,
+    dropout: float = 0.0,
+    seed: int = 0,
+) -> Scan:
+    """A lidar scan of ``grid`` from ``pose``, exact against the grid's cell
+    boundaries and the discs' circles (:mod:`jaxnav.sense.lidar`).
+
+    Args:
+        grid: a :class:`~jaxnav.maps.grid.GridMap` (outside it counts as blocked).
+        pose: ``(x, y, theta)`` [m, m, rad] in the map's frame.
+        beams: beams at ``theta + linspace(-fov / 2, fov / 2, beams)``.
+        fov: [rad] the field of view.
+        range_min, range_max: [m] (REP 117: nearer reads ``-inf``, no return
+            within ``range_max`` ``+inf``).
+        discs: ``(x, y, radius)`` [m] discs that block beams.
+        noise: [m] Gaussian sigma of each range; dropout: the probability that a
+            beam returns nothing; both drawn from ``seed``.
+
+    Returns:
+        A :class:`Scan`.
+    """
+    occ = _occupancy.make_occupancy(grid)
+    steps = min(_occupancy.cells_crossed(range_max, grid.resolution),
+                occ.cells.shape[0] + occ.cells.shape[1] + 2)  # fmt: skip
+    d = np.asarray(discs, np.float32).reshape(-1, 3)
+    n = max(len(d), 1)
+    obs = Obstacles(
+        xy=np.zeros((1, n, 2), np.float32), vel=np.zeros((1, n, 2), np.float32),
+        radius=np.ones((1, n), np.float32), active=np.zeros((1, n), bool),
+    )  # fmt: skip
+    obs.xy[0, : len(d)], obs.radius[0, : len(d)] = d[:, :2], d[:, 2]
+    obs.active[0, : len(d)] = True
+    params = SensorParams(fov, range_min, range_max, noise, dropout, range_max,
+                          range_max, 0.0)  # fmt: skip
+    params = jax.tree.map(np.float32, params)
+    keys = None
+    if noise > 0 or dropout > 0:
+        keys = np.asarray(jax.random.key_data(jax.random.PRNGKey(seed)))[None]
+    pose = np.asarray(pose, np.float32).reshape(1, 3)
+    reading = scans(pose, occ, obs, params, int(beams), steps, keys)
+    angles = lidar.beam_angles(pose[0, 2], params.fov, int(beams))
+    ranges = lidar.rep117(jax.tree.map(lambda a: a[0], reading))
+    return Scan(np.asarray(angles, np.float64), np.asarray(ranges, np.float64),
+                np.asarray(reading.kind[0]))  # fmt: skip
 
 
 # the stacking helpers moved to the NumPy side (deprecated here for one release,

@@ -209,6 +209,106 @@ def _cmd_scen(args) -> int:
     return 0
 
 
+# ------------------------------------------------------------------------- scan
+
+
+def _pose(text: str) -> tuple[float, float, float]:
+    """``"X,Y,THETA"`` -> ``(x, y, theta)`` [m, m, rad]."""
+    parts = text.split(",")
+    try:
+        x, y, th = (float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected pose X,Y,THETA (three numbers: metres, metres, radians), "
+            f"got {text!r}"
+        ) from None
+    if not all(math.isfinite(v) for v in (x, y, th)):
+        raise argparse.ArgumentTypeError(f"pose values must be finite, got {text!r}")
+    return x, y, th
+
+
+def _add_scan(subparsers) -> None:
+    from jaxnav.presets import SENSOR, SENSOR_BEAMS  # NumPy only
+
+    p = subparsers.add_parser(
+        "scan",
+        help="one 2-D lidar scan of a map from a pose",
+        description="One scan of the simulated 2-D lidar (exact against the map's "
+        "cell boundaries; REP 117: no return within --range-max is null in the "
+        "JSON, +inf in Python). Defaults: the Jackal's Hokuyo UST-10.",
+    )
+    p.add_argument("map", help="a map file (.map, .yaml, .npy, .txt, .png) or built-in")
+    p.add_argument("--pose", type=_pose, required=True, metavar="X,Y,THETA",
+                   help="the sensor pose in metres and radians, in the map's frame "
+                   "(as in scenario files)")  # fmt: skip
+    p.add_argument("--beams", type=int, default=SENSOR_BEAMS, metavar="N",
+                   help=f"beams (default {SENSOR_BEAMS})")  # fmt: skip
+    p.add_argument("--fov", type=float, default=SENSOR.fov, metavar="RAD",
+                   help=f"field of view centred on the heading (default "
+                   f"{SENSOR.fov})")  # fmt: skip
+    p.add_argument("--range-min", type=float, default=SENSOR.range_min, metavar="M",
+                   help=f"default {SENSOR.range_min}")  # fmt: skip
+    p.add_argument("--range-max", type=float, default=SENSOR.range_max, metavar="M",
+                   help=f"default {SENSOR.range_max}")  # fmt: skip
+    p.add_argument("--json", action="store_true",
+                   help='print {"angles": [...], "ranges": [...]} (null: no return)')
+    p.add_argument("--plot", metavar="FILE.png", help="write a figure of the beams")
+
+
+def _cmd_scan(args) -> int:
+    if args.plot:
+        check_target(args.plot, _PLOT_SUFFIXES)
+    from jaxnav.maps import grid as gridmod
+
+    if not 1 <= args.beams <= 16384:
+        raise ValueError(f"--beams must be in [1, 16384], got {args.beams}")
+    if not 0 < args.fov <= 2 * math.pi + 1e-6:
+        raise ValueError(f"--fov must be in (0, 2 pi] rad, got {args.fov}")
+    if not 0 <= args.range_min < args.range_max <= 1e4:
+        raise ValueError(
+            f"need 0 <= --range-min < --range-max <= 10000 m, got {args.range_min}, "
+            f"{args.range_max}"
+        )
+    grid = load_map(args.map)
+    x, y, th = args.pose
+    cell = gridmod.world_to_cell(grid, (x, y))
+    if not gridmod.in_bounds(grid, cell):
+        x0, x1, y0, y1 = grid.extent
+        raise ValueError(f"{grid.name}: --pose {x},{y}: outside the map "
+                         f"[{x0}, {x1}) x [{y0}, {y1})")  # fmt: skip
+    if not gridmod.is_free(grid, cell):
+        raise ValueError(f"{grid.name}: --pose {x},{y}: inside a blocked cell "
+                         f"(row, col) = {tuple(int(c) for c in cell)}")  # fmt: skip
+    from jaxnav.batch import scan
+
+    res = scan(grid, args.pose, args.beams, args.fov, args.range_min, args.range_max)
+    if args.plot:
+        from jaxnav.plot.scan import plot_scan
+
+        plot_scan(grid, args.pose, res, args.plot, args.range_max)
+    ranges = [float(r) if math.isfinite(r) else None for r in res.ranges]
+    if args.json:
+        out = {"angles": res.angles.tolist(), "ranges": ranges}
+        close = [i for i, r in enumerate(res.ranges) if r == -math.inf]
+        if close:  # REP 117's -inf: a return nearer than range_min
+            out["too_close"] = close
+        print(dumps(out))
+    else:
+        hits = [(r, a) for r, a in zip(ranges, res.angles.tolist(), strict=True)
+                if r is not None]  # fmt: skip
+        print(f"map      {grid.name} ({grid.cols}x{grid.rows}, {grid.resolution} m)")
+        print(f"pose     {x:g}, {y:g}, {th:g}")
+        print(f"beams    {args.beams} over {args.fov:g} rad, "
+              f"{args.range_min:g}-{args.range_max:g} m")  # fmt: skip
+        print(f"returns  {len(hits)}")
+        if hits:
+            r, a = min(hits)
+            print(f"nearest  {r:.4f} m at {a:.4f} rad")
+        if args.plot:
+            print(f"plot     {args.plot}")
+    return 0
+
+
 # --------------------------------------------------------------------- simulate
 
 
@@ -529,13 +629,15 @@ def _cmd_report(args) -> int:
 COMMANDS: list[tuple[str, Callable, Callable]] = [
     ("plan", _add_plan, _cmd_plan),
     ("scen", _add_scen, _cmd_scen),
+    ("scan", _add_scan, _cmd_scan),
     ("simulate", _add_simulate, _cmd_simulate),
     ("reproduce", _add_reproduce, _cmd_reproduce),
     ("sweep", _add_sweep, _cmd_sweep),
     ("tune", _add_tune, _cmd_tune),
     ("report", _add_report, _cmd_report),
 ]
-_USES_JAX = {"simulate", "reproduce", "sweep", "tune"}  # enable_compile_cache() first
+# the commands that run jax (enable_compile_cache() first)
+_USES_JAX = {"simulate", "reproduce", "sweep", "tune", "scan"}
 # what the command line reports as bad input (one line, status 2), not as a bug
 _BAD_INPUT = (ValueError, OSError, ArithmeticError, MemoryError, Warning)
 

@@ -40,6 +40,22 @@ unknown keys are errors)::
                           # ("horizon" | "braking"), normalize ("sum" |
                           # "minmax" | "fixed")
 
+    map = "known"         # "known": the robot is given the map; "sensed": it
+                          # knows only what its lidar has seen ([sensor])
+
+    [sensor]              # the 2-D lidar (jaxnav.sense; defaults: the Jackal's
+    beams = 720           #   Hokuyo UST-10 and BARN's costmap ranges)
+    fov = 4.712389        # [rad] centred on the heading (<= 2 pi)
+    range_min = 0.1       # [m] nearer returns read -inf (REP 117)
+    range_max = 30.0      # [m] no return within it reads +inf
+    rate = 10.0           # [Hz] scans per second, at most 1 / dt (default: every
+                          #   step); rounded to whole steps
+    noise = 0.0           # [m] Gaussian sigma of each range
+    dropout = 0.0         # probability that a beam returns nothing
+    mark_range = 2.5      # [m] a return within this marks its cell occupied
+    clear_range = 3.0     # [m] a beam clears the cells it passes up to this
+    seed = 0              # the noise's seed (with the scenario's name)
+
     [[obstacles]]         # dynamic discs, unknown to the global planner
     x = 7.5               # [m] position at the time it appears (required)
     y = 7.0               # [m] (required)
@@ -90,7 +106,7 @@ from jaxnav.maps.clearance import field_shape
 from jaxnav.maps.formats import rows_to_grid
 from jaxnav.mission.planner import PLANNER_FIELDS, Planner
 from jaxnav.planning.route import PLANNER_KINDS
-from jaxnav.types import RobotParams, Weights, float32_leaves
+from jaxnav.types import RobotParams, SensorParams, Weights, float32_leaves
 
 __all__ = [
     "ScenarioError",
@@ -104,13 +120,18 @@ __all__ = [
     "scenario_needs",
     "parse_planner",
     "AID_KEYS",
+    "SensorSpec",
+    "SENSOR_KEYS",
+    "parse_sensor",
 ]
 
 ROBOT_FIELDS = RobotParams._fields
 WEIGHT_FIELDS = Weights._fields
 BUILTIN_SCENARIOS = Path(__file__).parent.parent / "scenarios"  # jaxnav/scenarios
 
-_SECTIONS = ("map", "start", "goal", "robot", "weights", "planner", "obstacles")
+_SECTIONS = (
+    "map", "start", "goal", "robot", "weights", "planner", "sensor", "obstacles"
+)  # fmt: skip
 _PLANNER_DEFAULTS = {
     "global": "improved",
     "switch_radius": 1.0,
@@ -155,7 +176,63 @@ _OBSTACLE_RANGES = {
 }
 # [planner] keys that set Planner fields ("global" sets its kind)
 AID_KEYS = ("paper",) + tuple(f for f in PLANNER_FIELDS if f != "kind")
-_ROBOTS = {"paper": presets.PAPER_ROBOT, "jackal": presets.JACKAL_ROBOT}
+_ROBOTS = {
+    "paper": presets.PAPER_ROBOT,
+    "jackal": presets.JACKAL_ROBOT,
+    "jackal_fast": presets.JACKAL_FAST_ROBOT,
+}
+SENSOR_KEYS = (
+    "beams", "fov", "range_min", "range_max", "rate", "noise", "dropout",
+    "mark_range", "clear_range", "seed",
+)  # fmt: skip
+MAX_BEAMS = 16384
+_SENSOR_RANGES = {
+    "fov": Range(0.0, 2.0 * math.pi + 1e-6, lo_open=True),
+    "range_min": Range(0.0, 1e4),
+    "range_max": Range(0.0, 1e4, lo_open=True),
+    "noise": Range(0.0, 100.0),
+    "dropout": Range(0.0, 1.0),
+    "mark_range": Range(0.0, 1e4, lo_open=True),
+    "clear_range": Range(0.0, 1e4, lo_open=True),
+}
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    """A resolved ``[sensor]`` table (NumPy side): the beam count, the lidar's
+    :class:`~jaxnav.types.SensorParams` as floats, and the noise's seed."""
+
+    beams: int = presets.SENSOR_BEAMS
+    params: SensorParams = presets.SENSOR
+    seed: int = 0
+
+    def to_dict(self) -> dict:
+        return {"beams": self.beams, **self.params._asdict(), "seed": self.seed}
+
+
+def parse_sensor(ctx: Validator, t, where: str, dt: float) -> SensorSpec:
+    """A :class:`SensorSpec` from a ``[sensor]`` table (``where`` names it in
+    errors; ``dt`` [s] bounds ``rate``). Missing keys take :data:`jaxnav.presets.
+    SENSOR`'s values (a scan at every step)."""
+    ctx.table(t, where, SENSOR_KEYS)
+    base = presets.SENSOR
+    beams = ctx.integer(t, f"{where}.beams", presets.SENSOR_BEAMS, lo=1, hi=MAX_BEAMS)
+    values = {
+        k: ctx.number(t, where, k, getattr(base, k), r)
+        for k, r in _SENSOR_RANGES.items()
+    }
+    if values["range_min"] >= values["range_max"]:
+        ctx.fail(f"{where}.range_min", values["range_min"],
+                 f"must be < range_max = {values['range_max']:g}")  # fmt: skip
+    period = base.period
+    if "rate" in t:
+        rate = ctx.number(t, where, "rate", within=Range(0.0, 1e6, lo_open=True))
+        if rate > 1.0 / dt + 1e-9:
+            why = f"must be <= 1 / dt = {1.0 / dt:g} Hz (one scan a step)"
+            ctx.fail(f"{where}.rate", t["rate"], why)
+        period = 1.0 / rate
+    seed = ctx.integer(t, f"{where}.seed", 0, lo=0, hi=2**32 - 1)
+    return SensorSpec(beams, SensorParams(**values, period=period), seed)
 
 
 @dataclass(frozen=True)
@@ -191,6 +268,7 @@ class Scenario:
     stuck_time: float
     stuck_progress: float
     obstacles: tuple[ObstacleSpec, ...]
+    sensor: SensorSpec = SensorSpec()
 
     def robot_params(self) -> RobotParams:
         """The robot limits as float32 NumPy scalars (pytree leaves)."""
@@ -220,6 +298,9 @@ class Scenario:
             "stuck_time": self.stuck_time,
             "stuck_progress": self.stuck_progress,
             "obstacles": [o.__dict__.copy() for o in self.obstacles],
+            # only a sensed robot reads it (and records before it stay the same)
+            **({"sensor": self.sensor.to_dict()} if self.planner.map == "sensed"
+               else {}),  # fmt: skip
         }
 
 
@@ -308,6 +389,8 @@ def parse_scenario(data: dict, source: str = "<dict>", base_dir=None) -> Scenari
         if k != "global"
     }
 
+    dt = presets.preset(preset)[2].dt
+    sensor = parse_sensor(ctx, ctx.section(data, "sensor"), "sensor", dt)
     obstacles = _parse_obstacles(ctx, data.get("obstacles", []))
     _check_point(ctx, grid, "start", start[:2], robot.radius, obstacles, True)
     _check_point(ctx, grid, "goal", goal, robot.radius, obstacles, False)
@@ -322,6 +405,7 @@ def parse_scenario(data: dict, source: str = "<dict>", base_dir=None) -> Scenari
         weights=weights,
         planner=planner,
         obstacles=obstacles,
+        sensor=sensor,
         **opts,
     )
 

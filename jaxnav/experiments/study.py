@@ -18,11 +18,16 @@ as one mission. Every key is optional except ``suite.scenarios`` or ``suite.rand
     seed = 0                # first seed tried
     density = 0.1           # obstacle fraction of the 30 x 30 maps
     max_time = 120.0        # [s] mission time limit
+    map = "known"           # "sensed": the robot knows only what its lidar sees
+    [suite.random.sensor]   #   (the [sensor] table of scenario files)
+    fov = 6.283185
     [suite.barn]            # BARN's worlds (jaxnav.maps.barn), the jackal robot,
     data = "../barn"        #   BARN's start, goal, 1 m goal radius and 100 s limit
     worlds = "0:300:6"      # start:stop:step, or a list of world numbers
     radius = 0.2            # [m] the robot disc (default: the jackal preset's)
     safety = 0.1            # [m]
+    preset = "jackal"       # or "jackal_fast" (v <= 2 m/s)
+    map = "known"           # or "sensed", with a [suite.barn.sensor] table
 
     [[planners]]            # planner variants (default: each scenario's own)
     name = "trad"           # column value in the results (default: kind)
@@ -39,7 +44,8 @@ as one mission. Every key is optional except ``suite.scenarios`` or ``suite.rand
     kind = "improved"
     paper = true            # every planning aid off; any [planner] aid key of the
                             #   scenario files (cspace, guidance, replan, ...) may
-                            #   be set per variant (jaxnav.mission.planner.Planner)
+                            #   be set per variant (jaxnav.mission.planner.Planner);
+                            #   a variant without a map key keeps each scenario's
 
     [weights]               # crossed (Cartesian product); a number = one value;
     heading = [0.2, 0.4]    #   a missing term takes the paper's value
@@ -64,7 +70,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from jaxnav import presets
@@ -82,11 +88,13 @@ from jaxnav.experiments.scenario import (
     WEIGHT_FIELDS,
     WEIGHT_RANGE,
     Scenario,
+    SensorSpec,
     load_scenario,
     parse_planner,
+    parse_sensor,
 )
 from jaxnav.maps import barn
-from jaxnav.mission.planner import Planner
+from jaxnav.mission.planner import KNOWLEDGE, Planner
 from jaxnav.planning.astar import WEIGHT_KINDS
 from jaxnav.planning.route import PLANNER_KINDS
 
@@ -109,14 +117,22 @@ _DT = presets.paper_config().dt  # [s] the random suite's step
 @dataclass(frozen=True)
 class PlannerVariant:
     """One planner of the study: a name (labels the results) and a
-    :class:`~jaxnav.mission.planner.Planner`."""
+    :class:`~jaxnav.mission.planner.Planner`; ``own_map``: the variant sets no
+    ``map`` key and keeps each scenario's knowledge mode (:meth:`for_case`)."""
 
     name: str
     planner: Planner
+    own_map: bool = False
 
     @property
     def kind(self) -> str:
         return self.planner.kind
+
+    def for_case(self, case_planner: Planner) -> Planner:
+        """The planner this variant runs a scenario with."""
+        if self.own_map:
+            return replace(self.planner, map=case_planner.map)
+        return self.planner
 
     def to_dict(self) -> dict:
         return {"name": self.name, **self.planner.to_dict()}
@@ -131,6 +147,24 @@ class RandomSuite:
     seed: int = 0
     density: float = 0.1
     max_time: float = 120.0
+    map: str = "known"  # KNOWLEDGE
+    sensor: SensorSpec = SensorSpec()
+
+    def to_dict(self) -> dict:
+        return _suite_dict(self, ("map", "sensor"))
+
+
+def _suite_dict(suite, new: tuple[str, ...]) -> dict:
+    """A suite as plain data. The keys in ``new`` came with the sensing modes: at
+    their defaults (a known map) they are left out, so a study's record and its
+    fingerprint are what they were before them."""
+    out = {k: v for k, v in suite.__dict__.items() if k not in new}
+    if suite.map != "known":
+        out.update({k: getattr(suite, k) for k in new})
+        out["sensor"] = suite.sensor.to_dict()
+    elif getattr(suite, "preset", "jackal") != "jackal":
+        out["preset"] = suite.preset
+    return out
 
 
 @dataclass(frozen=True)
@@ -141,6 +175,12 @@ class BarnSuite:
     worlds: tuple[int, ...]
     radius: float = barn.ROBOT_RADIUS  # [m]
     safety: float = barn.ROBOT_SAFETY  # [m]
+    preset: str = "jackal"  # BARN_PRESETS
+    map: str = "known"  # KNOWLEDGE
+    sensor: SensorSpec = SensorSpec()
+
+    def to_dict(self) -> dict:
+        return _suite_dict(self, ("preset", "map", "sensor"))
 
 
 @dataclass(frozen=True, eq=False)
@@ -167,8 +207,8 @@ class Study:
             "max_steps": self.max_steps,
             "scenarios": [s.to_dict() for s in self.scenarios],
             "scenario_refs": list(self.scenario_refs),
-            "random": None if self.random is None else self.random.__dict__.copy(),
-            "barn": None if self.barn is None else self.barn.__dict__.copy(),
+            "random": None if self.random is None else self.random.to_dict(),
+            "barn": None if self.barn is None else self.barn.to_dict(),
             "planners": None
             if self.planners is None
             else [p.to_dict() for p in self.planners],
@@ -248,12 +288,14 @@ def parse_suite(ctx: Validator, t: dict, where: str, base_dir=None):
     random = None
     if "random" in t:
         rt, w = t["random"], f"{where}.random"
-        ctx.table(rt, w, ("n", "seed", "density", "max_time"))
+        ctx.table(rt, w, ("n", "seed", "density", "max_time", "map", "sensor"))
         random = RandomSuite(
             n=ctx.integer(rt, f"{w}.n", None, 1, True, hi=MAX_RANDOM),
             seed=ctx.integer(rt, f"{w}.seed", 0, lo=0, hi=2**63 - 1),
             density=ctx.number(rt, w, "density", 0.1, Range(0.0, 0.5, hi_open=True)),
             max_time=ctx.number(rt, w, "max_time", 120.0, Range(_DT, MAX_STEPS * _DT)),
+            map=_knowledge(ctx, rt, w),
+            sensor=parse_sensor(ctx, rt.get("sensor", {}), f"{w}.sensor", _DT),
         )
     barn_suite = _barn(ctx, t["barn"], f"{where}.barn", base) if "barn" in t else None
     if not scenarios and random is None and barn_suite is None:
@@ -264,15 +306,32 @@ def parse_suite(ctx: Validator, t: dict, where: str, base_dir=None):
     return tuple(scenarios), tuple(refs), random, barn_suite
 
 
+BARN_PRESETS = ("jackal", "jackal_fast")  # [suite.barn] preset: BARN's robot
+
+
+def _knowledge(ctx: Validator, t: dict, where: str) -> str:
+    value = t.get("map", "known")
+    if value not in KNOWLEDGE:
+        ctx.fail(f"{where}.map", value, f"must be one of {KNOWLEDGE}")
+    return value
+
+
 def _barn(ctx: Validator, t, where: str, base: Path) -> BarnSuite:
-    ctx.table(t, where, ("data", "worlds", "radius", "safety"))
+    ctx.table(t, where, ("data", "worlds", "radius", "safety", "preset", "map",
+                         "sensor"))  # fmt: skip
     path, picked = barn_worlds(ctx, t, where, base)
     size = Range(0.0, 10.0, lo_open=True)
+    robot = t.get("preset", "jackal")
+    if robot not in BARN_PRESETS:
+        ctx.fail(f"{where}.preset", robot, f"must be one of {BARN_PRESETS}")
     return BarnSuite(
         data=str(path),
         worlds=picked,
         radius=ctx.number(t, where, "radius", barn.ROBOT_RADIUS, size),
         safety=ctx.number(t, where, "safety", barn.ROBOT_SAFETY, Range(0.0, 10.0)),
+        preset=robot,
+        map=_knowledge(ctx, t, where),
+        sensor=parse_sensor(ctx, t.get("sensor", {}), f"{where}.sensor", _DT),
     )
 
 
@@ -298,7 +357,8 @@ def _planners(ctx: Validator, items):
             ctx.fail(f"{where}.weight", t["weight"], f"must be one of {WEIGHT_KINDS}")
         ctx.number(t, where, "lam", 1.0, _LAM)  # range checked with its key
         aid_t = {k: v for k, v in t.items() if k not in ("name", "kind")}
-        out.append(PlannerVariant(name, parse_planner(ctx, aid_t, where, kind)))
+        planner = parse_planner(ctx, aid_t, where, kind)
+        out.append(PlannerVariant(name, planner, own_map="map" not in t))
     return tuple(out)
 
 

@@ -55,7 +55,7 @@ import hashlib
 import json
 import math
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -73,14 +73,24 @@ from jaxnav.batch import (
 )
 from jaxnav.experiments import hosts, parts, records
 from jaxnav.experiments.random_suite import study_scenarios
+from jaxnav.experiments.scenario import SensorSpec
 from jaxnav.experiments.tables import mean_of, metric_rows, outcome_rates
 from jaxnav.maps import barn
-from jaxnav.maps.clearance import field_shape, make_clearance_map
+from jaxnav.maps.clearance import field_shape, make_clearance_map, subdivision
+from jaxnav.maps.occupancy import make_occupancy
+from jaxnav.mission.chunks import SENSED_CHUNK
 from jaxnav.mission.planner import Planner
 from jaxnav.mission.replan import Replanner
-from jaxnav.mission.spec import MissionConfig, make_params, make_spec, scenario_params
+from jaxnav.mission.spec import (
+    MissionConfig,
+    make_params,
+    make_spec,
+    mission_key,
+    scenario_params,
+    sensor_config,
+)
 from jaxnav.planning.route import global_plan
-from jaxnav.presets import JACKAL_ROBOT, paper_robot, preset
+from jaxnav.presets import JACKAL_FAST_ROBOT, JACKAL_ROBOT, paper_robot, preset
 from jaxnav.types import RobotParams, Weights
 
 __all__ = [
@@ -131,6 +141,7 @@ RESULT_COLUMNS = (
     "score",
 )
 _SCAN_CHUNK = 100  # scan steps per compiled call (replanning between them)
+BARN_ROBOTS = {"jackal": JACKAL_ROBOT, "jackal_fast": JACKAL_FAST_ROBOT}
 # held by a sweep beyond memory.RUNTIME: pandas and pyarrow, the compiled batch, the
 # result tables. Peak RSS of `jaxnav sweep` on 1,024 random-suite missions at 600
 # steps (2-core CPU, JAX 0.10.2) was 704 / 781 / 824 / 1,258 MiB at chunks of 16 /
@@ -172,6 +183,7 @@ class _Case:
     max_time: float
     preset: str = "paper"  # the robot preset (its DWA sampling)
     barn_length: float = math.nan  # [m] BARN's reference path (its score)
+    sensor: SensorSpec = SensorSpec()  # the lidar of a sensed mission
 
 
 def study_cases(study) -> list[_Case]:
@@ -195,12 +207,14 @@ def study_cases(study) -> list[_Case]:
                 sc.planner,
                 sc.max_time,
                 sc.robot_preset,
+                sensor=sc.sensor,
             )
         )
     if study.random is not None:
         r = study.random
         robot = paper_robot()
         params = make_params(max_time=r.max_time)
+        planner = Planner(map=r.map)
         for seed, grid, start, goal, obs in study_scenarios(
             r.n, r.seed, density=r.density
         ):
@@ -215,14 +229,15 @@ def study_cases(study) -> list[_Case]:
                     tuple(obs),
                     robot,
                     params,
-                    Planner(),
+                    planner,
                     r.max_time,
+                    sensor=r.sensor,
                 )
             )
     if study.barn is not None:
         b = study.barn
         data = barn.load_barn(b.data)
-        robot = JACKAL_ROBOT._replace(radius=b.radius, safety=b.safety)
+        robot = BARN_ROBOTS[b.preset]._replace(radius=b.radius, safety=b.safety)
         params = make_params(
             switch_radius=barn.SWITCH_RADIUS,
             goal_tolerance=barn.GOAL_RADIUS,
@@ -239,10 +254,11 @@ def study_cases(study) -> list[_Case]:
                     (),
                     robot,
                     params,
-                    Planner(),
+                    Planner(map=b.map),
                     barn.TIME_LIMIT,
-                    "jackal",
+                    b.preset,
                     float(data.path_length[w]),
+                    sensor=b.sensor,
                 )
             )
     return out
@@ -256,40 +272,60 @@ def missions(study, cases=None):
         cases: its cases, if already made (the random suite is generated once).
 
     Returns:
-        ``(rows, specs, cmaps, cfgs, options)``: one dict per mission (the study
-        columns of :data:`RESULT_COLUMNS` and ``spec``, ``case_index`` and
+        ``(rows, specs, cmaps, cfgs, options, worlds)``: one dict per mission (the
+        study columns of :data:`RESULT_COLUMNS` and ``spec``, ``case_index`` and
         ``group`` for batching), the :class:`~jaxnav.mission.spec.MissionSpec` and
         A* options (for replanning) per (scenario, planner), the clearance map per
-        scenario, and the :class:`~jaxnav.mission.spec.MissionConfig` of each
-        group of missions that share a DWA configuration.
+        scenario, the :class:`~jaxnav.mission.spec.MissionConfig` of each group of
+        missions that share a DWA configuration (and, sensed, a beam count and map
+        resolution), and per scenario the world's occupancy grid its lidar casts
+        against (``None`` where no mission of it is sensed). A sensed mission has
+        no plan before its first scan (:func:`~jaxnav.mission.spec.scenario_spec`):
+        its ``plan_*`` columns are empty.
     """
     cases = study_cases(study) if cases is None else cases
     steps = _mission_steps(study, cases)
     slots = max([MissionConfig().max_discs] + [len(c.obstacles) for c in cases])
-    plans, groups = [], {}
+    plans, groups, members = [], {}, {}
     for ci, case in enumerate(cases):
         for variant in study.planners or [None]:
-            planner = case.planner if variant is None else variant.planner
-            name = planner.kind if variant is None else variant.name
+            own = variant is None
+            planner = case.planner if own else variant.for_case(case.planner)
+            name = planner.kind if own else variant.name
             dwa = planner.dwa_config(preset(case.preset)[2])
-            group = groups.setdefault(dwa, len(groups))
+            sensed = planner.map == "sensed"
+            res = case.grid.resolution
+            lidar = (case.sensor.beams, res, subdivision(case.grid.shape, res))
+            group = groups.setdefault((dwa, lidar if sensed else None), len(groups))
             robot = RobotParams(*map(float, case.robot))
             opts = planner.astar_options(robot)
-            plan = global_plan(case.grid, case.start[:2], case.goal, opts)
+            plan = global_plan(case.grid, case.start[:2], case.goal,
+                               None if sensed else opts)  # fmt: skip
             plans.append((ci, name, planner, opts, plan, group))
+            members.setdefault(group, []).append((case, planner))
     n_keys = max(len(p[4].targets) for p in plans)
-    cfgs = [
-        MissionConfig(
-            dwa=dwa,
-            max_steps=steps,
-            max_key_nodes=16 * math.ceil(n_keys / 16),
-            max_discs=slots,
-        )
-        for dwa in groups
-    ]
+    cfgs = []
+    for (dwa, lidar), g in groups.items():
+        cfg = MissionConfig(dwa=dwa, max_steps=steps,
+                            max_key_nodes=16 * math.ceil(n_keys / 16),
+                            max_discs=slots)  # fmt: skip
+        if lidar is not None:  # its plans come from its scans: the default slots
+            cases_g = [c for c, _ in members[g]]
+            sensor = sensor_config(
+                [c.sensor.params for c in cases_g], lidar[0],
+                [c.robot for c in cases_g], [p for _, p in members[g]], dwa,
+                lidar[1], lidar[2], slots,
+            )  # fmt: skip
+            slots_k = max(cfg.max_key_nodes, MissionConfig().max_key_nodes)
+            cfg = replace(cfg, sensor=sensor, max_key_nodes=slots_k)
+        cfgs.append(cfg)
     specs, options, rows = [], [], []
+    blocks = [0] * len(cases)  # the largest sensed window of each case
     for si, (ci, name, planner, opts, plan, group) in enumerate(plans):
         case = cases[ci]
+        cfg = cfgs[group]
+        if cfg.sensor is not None:
+            blocks[ci] = max(blocks[ci], cfg.sensor.block)
         specs.append(
             make_spec(
                 case.start,
@@ -298,9 +334,11 @@ def missions(study, cases=None):
                 case.obstacles,
                 case.robot,
                 case.params,
-                cfgs[group],
+                cfg,
                 route=plan.route,
                 aids=planner.aids(),
+                sensor=case.sensor.params,
+                key=mission_key(case.sensor.seed, case.name),
             )
         )
         options.append(opts)
@@ -322,14 +360,19 @@ def missions(study, cases=None):
                 }
             )
     cmaps = [make_clearance_map(c.grid) for c in cases]
-    return rows, specs, cmaps, cfgs, options
+    worlds = [make_occupancy(c.grid, (b, b)) if b else None
+              for c, b in zip(cases, blocks, strict=True)]  # fmt: skip
+    return rows, specs, cmaps, cfgs, options, worlds
 
 
-def run_chunk(rows, specs, cmaps, shape, cfg, chunk: int, cases, options, mesh=None):
+def run_chunk(rows, specs, cmaps, shape, cfg, chunk: int, cases, options, mesh=None,
+              worlds=None):  # fmt: skip
     """Run one chunk of missions (``rows`` of :func:`missions`, at most ``chunk``,
     all of one group, whose config is ``cfg``), replanning between scan chunks,
     sharded over ``mesh`` (:func:`jaxnav.batch.local_mesh`; ``None``: one device),
-    and return its result rows (:data:`RESULT_COLUMNS`).
+    and return its result rows (:data:`RESULT_COLUMNS`). A sensed group (``cfg.
+    sensor``) needs ``worlds`` (:func:`missions`) and runs in scan chunks of
+    :data:`~jaxnav.mission.chunks.SENSED_CHUNK` steps.
 
     Every call has the same shape: on CPU the chunk runs in blocks of
     :func:`jaxnav.batch.block_size` missions per device
@@ -347,16 +390,18 @@ def run_chunk(rows, specs, cmaps, shape, cfg, chunk: int, cases, options, mesh=N
         [options[r["spec"]] for r in pad],
         cfg,
     )
+    sensed = cfg.sensor is not None
     met, _, _ = simulate_list(
         [specs[r["spec"]] for r in pad],
         [cmaps[r["case_index"]] for r in pad],
         [Weights(*(np.float32(r[f]) for f in Weights._fields)) for r in pad],
         cfg,
-        chunk=_SCAN_CHUNK,
+        chunk=SENSED_CHUNK if sensed else _SCAN_CHUNK,
         shape=shape,
         replanner=replanner,
         mesh=mesh,
         block=block,
+        worlds=[worlds[r["case_index"]] for r in pad] if sensed else None,
     )
     study_columns = [c for c in RESULT_COLUMNS if c in rows[0]]
     out = []
@@ -626,7 +671,7 @@ def _run(study, out: Path, cases, chunk: int, mesh, pid: int, n_proc: int,
     manifest = _manifest(study, cases)
     parts.claim_team(out, manifest, pid)  # before planning: a refusal comes early
     fp = manifest["fingerprint"]
-    rows, specs, cmaps, cfgs, options = missions(study, cases)
+    rows, specs, cmaps, cfgs, options, worlds = missions(study, cases)
     shape = tuple(max(c.field.shape[i] for c in cmaps) for i in (0, 1))
     # chunks of one group (DWA configuration) each, in the order of their
     # missions; the same on every process
@@ -645,7 +690,7 @@ def _run(study, out: Path, cases, chunk: int, mesh, pid: int, n_proc: int,
             resumed += 1
             continue
         done = run_chunk(chunk_rows, specs, cmaps, shape, cfgs[g], chunk,
-                         cases, options, mesh)  # fmt: skip
+                         cases, options, mesh, worlds)  # fmt: skip
         table = pd.DataFrame(done, columns=list(RESULT_COLUMNS))
         parts.write_parquet(table, paths[c], fp)
     bar.close()

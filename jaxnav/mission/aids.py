@@ -7,7 +7,9 @@ them, and with all of them off it is the paper's loop.
   of the dense route (:func:`route_target`), either when the straight way to the key
   node is not clear (:func:`segment_clear`) or always.
 * Recovery modes of the carry: ``ROTATE`` in place toward the target while the
-  heading error exceeds ``rotate_angle`` (until below a quarter of it); ``BACKUP``
+  heading error exceeds ``rotate_angle`` (until below a quarter of it; a sensed
+  robot stalled with no admissible forward sample turns toward free space,
+  :func:`ascent_heading`, instead); ``BACKUP``
   for ``backup_time`` when stalled with no admissible forward sample (robots with
   ``v_min < 0`` only); ``WAIT`` while a seen moving disc will cross the way to the
   target (:func:`wait_needed`); ``EVADE`` while a seen moving disc is on a
@@ -41,6 +43,7 @@ __all__ = [
     "flee_command",
     "blocked_ahead",
     "recovery_command",
+    "ascent_heading",
 ]
 
 DRIVE, ROTATE, BACKUP, WAIT, EVADE = range(5)
@@ -211,3 +214,15 @@ def recovery_command(mode, info, heading_error, w_max, braking):
     any_ok = jnp.any(usable)
     vel = jnp.where(any_ok & (mode != WAIT), vels[best], braking)
     return vel, any_ok | (mode == WAIT)
+
+
+def ascent_heading(cmap: ClearanceMap, pos):
+    """``(angle, flat)``: the direction [rad] in which the clearance of ``cmap``
+    grows fastest at ``pos`` [m] (central differences half a field cell apart), and
+    whether it does not grow at all there (then the angle means nothing)."""
+    eps = 0.5 * cmap.resolution
+    dx = jnp.stack([eps, 0.0 * eps])
+    dy = jnp.stack([0.0 * eps, eps])
+    gx = lookup_clearance(cmap, pos + dx) - lookup_clearance(cmap, pos - dx)
+    gy = lookup_clearance(cmap, pos + dy) - lookup_clearance(cmap, pos - dy)
+    return jnp.arctan2(gy, gx), gx * gx + gy * gy < 1e-12

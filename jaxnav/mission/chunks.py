@@ -20,11 +20,14 @@ from collections.abc import Generator, Iterable
 import jax
 import numpy as np
 
-__all__ = ["run_chunks", "chunk_steps", "run_together", "IN_FLIGHT"]
+__all__ = ["run_chunks", "chunk_steps", "run_together", "IN_FLIGHT", "SENSED_CHUNK"]
 
 # runs in flight in :func:`run_together`: one computing while another's requests
 # are served; more would only hold more batches in memory
 IN_FLIGHT = 2
+# [steps] per call of a sensed run (MissionConfig.sensor): its plans come from what
+# it sees, so the host serves its requests within a second (at dt = 0.1 s)
+SENSED_CHUNK = 10
 
 
 def run_chunks(advance, carry, specs, max_steps: int, chunk: int, replanner=None):
@@ -57,6 +60,9 @@ def chunk_steps(
     :func:`run_chunks` returns (``StopIteration.value``; :func:`run_together`)."""
     batched = np.ndim(carry.steps) > 0
     rows, steps_run = [], 0
+    if replanner is not None and bool(np.any(np.asarray(carry.replan))):
+        # requests at the start: a sensed robot's first plan, from its first scan
+        carry, specs = _replan(replanner, carry, specs, batched)
     while steps_run < max_steps:
         carry, part = advance(carry, specs)
         steps_run += chunk

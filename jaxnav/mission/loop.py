@@ -57,7 +57,16 @@ from jaxnav.mission.spec import (
     MissionConfig,
     MissionSpec,
 )
-from jaxnav.types import ClearanceMap, KeyNodes, Obstacles, State, Weights
+from jaxnav.sense import lidar, mapping
+from jaxnav.sense import tracks as tracking
+from jaxnav.types import (
+    ClearanceMap,
+    KeyNodes,
+    Obstacles,
+    OccupancyGrid,
+    State,
+    Weights,
+)
 
 __all__ = [
     "TRAJECTORY_COLUMNS",
@@ -81,6 +90,10 @@ _NEAR_OBSTACLE = 0.25  # [m] gap beyond the safety distance that is "at an obsta
 _OSCILLATIONS = 4  # turn reversals without progress: oscillating
 _FAR = 1e6  # [m] gap to an inactive obstacle
 _LOS_SAMPLES = 16  # clearance lookups of the key-node skip test
+# [s] a sensed robot asks again for a plan around what it has seen after at least
+# this long (what it sees changes every scan; a route that stays blocked is asked
+# about once a second, as a 1 Hz global planner would)
+SENSED_REPLAN_GAP = 1.0
 
 
 class MissionCarry(NamedTuple):
@@ -114,6 +127,8 @@ class MissionCarry(NamedTuple):
     win_length: Array  # [m] path length since the last progress
     win_reversals: Array  # int32 turn reversals since the last progress
     failure: Array  # int32 index into FAILURES
+    known: Array  # uint8[rows, cols] the robot's own map (sensed; [0, 0] known)
+    tracks: tracking.Tracks  # the discs it tracks (sensed; no slots known)
 
 
 class MissionMetrics(NamedTuple):
@@ -186,8 +201,29 @@ def _switch(pos, idx, keys: KeyNodes, cmap, robot, radius):
     return jnp.where(go, nxt, idx)
 
 
-def init_carry(spec: MissionSpec, cmap: ClearanceMap) -> MissionCarry:
-    """The carry at ``t = 0`` (one mission)."""
+def _route_crosses(idx, route, view: ClearanceMap, robot):
+    """Whether one of the next route points (:data:`~jaxnav.mission.aids.N_AHEAD`)
+    lies within the robot radius plus half its safety distance of an obstacle the
+    robot knows (``view``): the route runs into what it has seen since it was
+    planned (a planned route keeps the whole safety distance)."""
+    j = jnp.minimum(idx + jnp.arange(help_.N_AHEAD), route.n_valid - 1)
+    near = lookup_clearance(view, route.xy[j]) < robot.radius + 0.5 * robot.safety
+    return jnp.any(near)
+
+
+def init_carry(
+    spec: MissionSpec,
+    cmap: ClearanceMap,
+    cfg: MissionConfig | None = None,
+    world: OccupancyGrid | None = None,
+) -> MissionCarry:
+    """The carry at ``t = 0`` (one mission).
+
+    With a sensed ``cfg`` (``cfg.sensor``), the robot's map and tracks hold its
+    first scan, at the start, and the carry asks the host for the first plan, made
+    from that scan (``replan``, when the mission replans); ``world`` is then the
+    true occupancy grid the lidar casts against.
+    """
     n = spec.obstacles.radius.shape[0]
     pos = spec.start.pose[:2]
     obs = spec.obstacles
@@ -195,7 +231,7 @@ def init_carry(spec: MissionSpec, cmap: ClearanceMap) -> MissionCarry:
     gap0 = _gap(pos, obs, on0, obs.xy, cmap, spec.robot)
     table = _remaining_table(spec.keys)
     f32, i32 = jnp.float32, jnp.int32
-    return MissionCarry(
+    c0 = MissionCarry(
         state=State(spec.start.pose.astype(f32), spec.start.vel.astype(f32)),
         steps=jnp.zeros((), i32),
         key_idx=jnp.zeros((), i32),
@@ -224,7 +260,43 @@ def init_carry(spec: MissionSpec, cmap: ClearanceMap) -> MissionCarry:
         win_length=jnp.zeros((), f32),
         win_reversals=jnp.zeros((), i32),
         failure=jnp.full((), F_NONE, i32),
+        known=jnp.zeros((0, 0), jnp.uint8),
+        tracks=tracking.init(0),
     )
+    if cfg is None or cfg.sensor is None:
+        return c0
+    known, tracks = _sense(
+        mapping.initial_map(world.cells), tracking.init(n), spec.start.pose.astype(f32),
+        jnp.zeros((), i32), jnp.zeros((), f32), spec, world, obs.xy, on0, cfg
+    )
+    return c0._replace(known=known, tracks=tracks, replan=spec.aids.replan)
+
+
+def _sense(known, tracks, pose, steps, t, spec: MissionSpec, world, xy, on, cfg):
+    """The robot's map and tracks after a scan at ``pose`` and time ``t`` [s] of
+    the world (its grid and its active discs ``on`` at ``xy`` f32[n, 2]); a scan
+    the sensor's period does not call for leaves both as they are."""
+    sensor, scfg = spec.sensor, cfg.sensor
+    period = jnp.maximum(jnp.round(sensor.period / cfg.dwa.dt), 1.0).astype(jnp.int32)
+    due = (steps % period) == 0
+    pose = jax.lax.stop_gradient(pose)  # what the robot learns is not differentiable
+    obs = spec.obstacles
+    gap = jnp.sqrt(jnp.sum((xy - pose[None, :2]) ** 2, axis=1)) - obs.radius
+    k = min(scfg.discs, obs.radius.shape[0])
+    _, idx = jax.lax.top_k(-jnp.where(on, gap, _FAR), k)
+    discs = Obstacles(xy=xy[idx], vel=obs.vel[idx], radius=obs.radius[idx],
+                      active=on[idx])  # fmt: skip
+    angles = lidar.beam_angles(pose[2], sensor.fov, scfg.beams)
+    hits = lidar.cast(pose[:2], angles, world, discs, scfg.steps)
+    key = jax.random.fold_in(spec.key, steps) if scfg.noisy else None
+    reading = lidar.measure(hits, sensor, key)
+    new_known = mapping.update(known, world.origin, world.resolution, pose, reading,
+                               sensor, scfg)  # fmt: skip
+    found, centre, radius = tracking.measure_discs(pose, reading, sensor, k)
+    new_tracks = tracking.update(tracks, idx, found, centre, radius, t)
+    known = jnp.where(due, new_known, known)
+    tracks = jax.tree.map(lambda a, b: jnp.where(due, a, b), new_tracks, tracks)
+    return known, tracks
 
 
 def _nearest(seen: Obstacles, gap, k: int) -> Obstacles:
@@ -268,7 +340,7 @@ def _mode(c: MissionCarry, aids, info, err, stalled, wait, evading, robot, dt):
     return jnp.where(evading & (mode != BACKUP), EVADE, mode)
 
 
-def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg):
+def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg, world=None):
     dt = cfg.dwa.dt
     obs, prm, robot, keys, aids = (
         spec.obstacles,
@@ -286,48 +358,64 @@ def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg):
     on = c.obs_on | fire
     t_on = jnp.where(fire, t, c.obs_t_on)
     xy_now = _obstacle_xy(obs, t_on, t)
-    # 2. what the robot sees: the nearest visible discs (cfg.dwa.max_obstacles)
-    gap_c = jnp.sqrt(jnp.sum((xy_now - pos[None, :]) ** 2, axis=1)) - obs.radius
-    visible_all = on & (gap_c <= prm.sensor_range)
-    seen = _nearest(
-        Obstacles(
-            xy=jnp.where(on[:, None], xy_now, obs.xy),
-            vel=jnp.where(on[:, None], obs.vel, 0.0),
-            radius=obs.radius,
-            active=visible_all,
-        ),
-        gap_c,
-        cfg.dwa.max_obstacles,
-    )
+    # 2. what the robot knows: the nearest visible discs (cfg.dwa.max_obstacles)
+    # and the static map; sensed: its tracks and its own map's local field
+    if cfg.sensor is None:
+        view = cmap
+        gap_c = jnp.sqrt(jnp.sum((xy_now - pos[None, :]) ** 2, axis=1)) - obs.radius
+        visible_all = on & (gap_c <= prm.sensor_range)
+        seen = _nearest(
+            Obstacles(
+                xy=jnp.where(on[:, None], xy_now, obs.xy),
+                vel=jnp.where(on[:, None], obs.vel, 0.0),
+                radius=obs.radius,
+                active=visible_all,
+            ),
+            gap_c,
+            cfg.dwa.max_obstacles,
+        )
+    else:
+        view = mapping.local_clearance(
+            c.known, world.origin, world.resolution, pos, cfg.sensor
+        )
+        seen, track_gap = tracking.obstacles(c.tracks, t, pos, cfg.dwa.max_obstacles)
+        visible_all = track_gap < _FAR
     visible, vel_now = seen.active, seen.vel
     # 3. guidance: the key node, or the route look-ahead point (what the robot
     # stands in cannot block its view: clearance below its own counts as clear)
-    sight = jnp.minimum(need, lookup_clearance(cmap, pos) - 0.02)
+    sight = jnp.minimum(need, lookup_clearance(view, pos) - 0.02)
     key_xy = keys.xy[c.key_idx]
     key_clear = help_.segment_clear(
-        cmap, pos, key_xy, sight, seen.xy, seen.radius, visible
+        view, pos, key_xy, sight, seen.xy, seen.radius, visible
     )
     reach = aids.lookahead + jnp.abs(c.state.vel[0]) * aids.lookahead_time
     route_idx, look_xy, _ = help_.route_target(
-        pos, c.route_idx, spec.route, cmap, sight, seen.xy, seen.radius, visible, reach
+        pos, c.route_idx, spec.route, view, sight, seen.xy, seen.radius, visible, reach
     )
     use_look = (aids.guidance == 2) | ((aids.guidance == 1) & ~key_clear)
     target = jnp.where(use_look, look_xy, key_xy)
     threat = help_.threats(pos, seen.xy, vel_now, seen.radius, visible, need)
     evading = aids.evade & jnp.any(threat)
     # 4. control: the DWA, or the command of a recovery mode
-    vel, info = dwa.select_control(c.state, target, seen, cmap, weights, robot, cfg.dwa)
+    vel, info = dwa.select_control(c.state, target, seen, view, weights, robot, cfg.dwa)
     if cfg.soft:
         soft = dwa.soft_select(info, vel, prm.temperature)
         vel = dwa.straight_through(vel, soft) if cfg.straight_through else soft
     err = _heading_error(c.state, target)
     stalled = (c.steps - c.last_progress).astype(jnp.float32) * dt >= aids.replan_time
+    if cfg.sensor is not None:
+        # stalled facing what it has just seen, with no way forward: a sensed robot
+        # turns toward free space (its rotate aid, toward the ascent of its
+        # clearance) instead of the target, and its DWA finds a way from there
+        boxed = stalled & ~jnp.any(info.admissible & (info.vels[:, 0] > 1e-3))
+        away, flat = help_.ascent_heading(view, pos)
+        err = jnp.where(boxed & ~flat, dynamics.wrap_angle(away - c.state.pose[2]), err)
     wait = help_.wait_needed(pos, target, seen.xy, vel_now, seen.radius, visible, need)
     mode = _mode(c, aids, info, err, stalled, wait, evading, robot, dt)
     braking = dynamics.braking_command(c.state, robot, cfg.dwa)
     rec_vel, rec_ok = help_.recovery_command(mode, info, err, robot.w_max, braking)
     flee = help_.flee_command(
-        c.state, info, cmap, seen.xy, vel_now, seen.radius, threat
+        c.state, info, view, seen.xy, vel_now, seen.radius, threat
     )
     rec_vel = jnp.where(mode == EVADE, flee, rec_vel)
     mode = jnp.where(rec_ok | (mode == EVADE), mode, DRIVE)
@@ -336,7 +424,7 @@ def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg):
     new = dynamics.step(c.state, vel, dt)
     new_pos = new.pose[:2]
     # 5. key-node switching
-    key_idx = _switch(new_pos, c.key_idx, keys, cmap, robot, prm.switch_radius)
+    key_idx = _switch(new_pos, c.key_idx, keys, view, robot, prm.switch_radius)
     # 6. events at t + dt
     xy_next = _obstacle_xy(obs, t_on, t + dt)
     static_gap = lookup_clearance(cmap, new_pos) - robot.radius
@@ -363,8 +451,13 @@ def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg):
     blocked = help_.blocked_ahead(
         route_idx, spec.route, seen.xy, vel_now, seen.radius, visible, need
     )
-    periodic = (steps - c.last_replan).astype(jnp.float32) * dt >= aids.replan_period
-    ask = aids.replan & ~c.replan & ((idle >= aids.replan_time) | blocked | periodic)
+    since = (steps - c.last_replan).astype(jnp.float32) * dt
+    periodic = since >= aids.replan_period
+    why = (idle >= aids.replan_time) | blocked | periodic
+    if cfg.sensor is not None:  # the route runs into what the robot has seen
+        why = why | (_route_crosses(route_idx, spec.route, view, robot)
+                     & (since >= SENSED_REPLAN_GAP))  # fmt: skip
+    ask = aids.replan & ~c.replan & why
     # metrics
     w_old, w_new = c.state.vel[1], vel[1]
     dw = jnp.abs(w_new - w_old)
@@ -421,7 +514,13 @@ def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg):
         win_length=jnp.where(progressed, 0.0, c.win_length + step_length),
         win_reversals=win_reversals,
         failure=failure,
+        known=c.known,
+        tracks=c.tracks,
     )
+    if cfg.sensor is not None:  # the scan at t + dt, where the robot now is
+        known, tracks = _sense(c.known, c.tracks, new.pose, steps, t + dt, spec,
+                               world, xy_next, on, cfg)  # fmt: skip
+        stepped = stepped._replace(known=known, tracks=tracks)
     out = jax.tree.map(lambda a, b: jnp.where(c.done, a, b), c, stepped)
     return out, trajectory_row(out)
 
@@ -484,8 +583,10 @@ def advance(
     weights: Weights,
     cfg: MissionConfig,
     n_steps: int,
+    world: OccupancyGrid | None = None,
 ):
-    """Run ``n_steps`` (static) more steps of one mission.
+    """Run ``n_steps`` (static) more steps of one mission (``world``: the true
+    occupancy grid, for a sensed ``cfg``).
 
     Returns:
         ``(carry, rows)``: the new carry and f32[n_steps, 6] trajectory rows
@@ -494,7 +595,7 @@ def advance(
     """
 
     def body(c, _):
-        return _step(c, spec, cmap, weights, cfg)
+        return _step(c, spec, cmap, weights, cfg, world)
 
     return jax.lax.scan(body, carry, None, length=n_steps)
 
@@ -527,21 +628,23 @@ def metrics(carry: MissionCarry, cfg: MissionConfig) -> MissionMetrics:
     )
 
 
-def mission(spec: MissionSpec, cmap: ClearanceMap, weights: Weights, cfg):
+def mission(spec: MissionSpec, cmap: ClearanceMap, weights: Weights, cfg, world=None):
     """One whole mission, unjitted (for vmapping), with no replanning (that needs
     the host between chunks, :func:`jaxnav.batch.simulate_flat`): ``(metrics,
     trajectory)``, the trajectory f32[max_steps + 1, 6] (:data:`TRAJECTORY_COLUMNS`),
     row 0 the start.
     """
-    c0 = init_carry(spec, cmap)
-    c, rows = advance(c0, spec, cmap, weights, cfg, cfg.max_steps)
+    c0 = init_carry(spec, cmap, cfg, world)
+    c, rows = advance(c0, spec, cmap, weights, cfg, cfg.max_steps, world)
     return metrics(c, cfg), jnp.concatenate([trajectory_row(c0)[None], rows], axis=0)
 
 
 @functools.partial(
     jax.jit, static_argnames="cfg", compiler_options=dwa.LOOP_COMPILER_OPTIONS
 )
-def run_mission(spec: MissionSpec, cmap: ClearanceMap, weights: Weights, cfg):
+def run_mission(
+    spec: MissionSpec, cmap: ClearanceMap, weights: Weights, cfg, world=None
+):
     """One whole mission, jitted once per ``cfg``: ``(MissionMetrics, f32[S+1, 6])``
     (:func:`mission`).
 
@@ -552,5 +655,7 @@ def run_mission(spec: MissionSpec, cmap: ClearanceMap, weights: Weights, cfg):
             (:func:`jaxnav.maps.clearance.make_clearance_map`).
         weights: one weight setting.
         cfg: static :class:`~jaxnav.mission.spec.MissionConfig`.
+        world: the true occupancy grid the lidar casts against (a sensed
+            ``cfg`` only, :func:`jaxnav.maps.occupancy.make_occupancy`).
     """
-    return mission(spec, cmap, weights, cfg)
+    return mission(spec, cmap, weights, cfg, world)

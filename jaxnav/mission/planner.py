@@ -30,7 +30,10 @@ from jaxnav.planning.costmap import Inflation
 from jaxnav.planning.route import PLANNER_KINDS
 from jaxnav.types import ADMISSIBILITY, NORMALIZATIONS, DWAConfig, RobotParams
 
-__all__ = ["Planner", "PLANNER_FIELDS"]
+__all__ = ["Planner", "PLANNER_FIELDS", "KNOWLEDGE"]
+
+# Planner.map: the robot is given the map, or knows only what its lidar has seen
+KNOWLEDGE = ("known", "sensed")
 
 
 @dataclass(frozen=True)
@@ -58,6 +61,9 @@ class Planner:
             progress [s], when a disc blocks the route, and every period [s].
         normalize, admissibility, dist_turn, escape_buffer: the DWA's readings
             (:class:`~jaxnav.types.DWAConfig`).
+        map: :data:`KNOWLEDGE`: ``"known"`` plans on and reads the true map;
+            ``"sensed"`` starts with no map and reads only what the robot's lidar
+            has seen (:mod:`jaxnav.sense`, the ``[sensor]`` table).
     """
 
     kind: str = "improved"
@@ -86,6 +92,7 @@ class Planner:
     admissibility: str = "horizon"
     dist_turn: float = math.pi / 2
     escape_buffer: bool = True
+    map: str = "known"
 
     def __post_init__(self):
         choices = {
@@ -94,6 +101,7 @@ class Planner:
             "guidance": GUIDANCE,
             "normalize": NORMALIZATIONS,
             "admissibility": ADMISSIBILITY,
+            "map": KNOWLEDGE,
         }
         for f in fields(self):
             v = getattr(self, f.name)
@@ -181,11 +189,15 @@ class Planner:
         )
 
     def to_dict(self) -> dict:
-        """Plain data (infinity as ``None``, for strict JSON)."""
+        """Plain data (infinity as ``None``, for strict JSON). ``map`` is left out
+        when it is ``"known"``, so that the records (and fingerprints) of the
+        studies before the sensed mode stay as they were."""
         out = {}
         for f in fields(self):
             v = getattr(self, f.name)
             out[f.name] = None if isinstance(v, float) and math.isinf(v) else v
+        if out["map"] == "known":
+            del out["map"]
         return out
 
 

@@ -15,20 +15,31 @@ the same discs seen (the weight settings of one scenario stuck at one place), so
 replanner remembers its A* results by what they depend on, the map, the start and
 goal cells, the options and the discs: a request served from memory gets the same
 plan, bit for bit, without the search.
+
+A sensed mission (``MissionConfig.sensor``) is planned on what its robot knows: its
+own map (``carry.known``: the occupied cells it has seen; unknown cells are free, as
+navfn's ``allow_unknown``) and the discs it tracks, at their predicted positions
+(``carry.tracks``); never on the true map. Its first plan is made from its first
+scan, at step 0 (not counted as a replan). The memory keys a sensed map by its
+content: two requests with the same known cells share one map, and so its plans.
 """
 
 from __future__ import annotations
 
 import functools
+import hashlib
+from collections import OrderedDict
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from jaxnav.maps.grid import cell_to_world, world_to_cell
+from jaxnav.maps.grid import GridMap, cell_to_world, world_to_cell
+from jaxnav.maps.occupancy import OCCUPIED
 from jaxnav.mission.spec import make_route
 from jaxnav.planning import astar, costmap
 from jaxnav.planning.keynodes import pad_key_nodes
 from jaxnav.planning.route import follow
+from jaxnav.presets import TRACK_COAST
 
 __all__ = ["Replanner"]
 
@@ -54,6 +65,9 @@ class Replanner:
             :data:`MEMORY` results; shared by the parts of this replanner.
         clearances: ``clearances(grid, discs)``: the clearance with the discs
             (:func:`jaxnav.planning.costmap.clearance_with`), remembered likewise.
+        sensed: plan on what each robot knows (module docstring).
+        known_maps: the sensed maps by content (the last :data:`MEMORY`), shared
+            by the parts of this replanner.
     """
 
     grids: list
@@ -65,6 +79,8 @@ class Replanner:
     offset: int = 0
     plans: object = field(default=None, repr=False, compare=False)
     clearances: object = field(default=None, repr=False, compare=False)
+    sensed: bool = False
+    known_maps: object = field(default=None, repr=False, compare=False)
 
     def __post_init__(self):
         # keyed by the arguments (maps by identity: GridMap is frozen and read-only)
@@ -72,6 +88,8 @@ class Replanner:
             self.plans = functools.lru_cache(MEMORY)(astar.plan)
         if self.clearances is None:
             self.clearances = functools.lru_cache(MEMORY)(costmap.clearance_with)
+        if self.known_maps is None:
+            self.known_maps = OrderedDict()
 
     @classmethod
     def for_batch(cls, grids, options, cfg) -> Replanner:
@@ -83,6 +101,7 @@ class Replanner:
             cfg.dwa.dt,
             cfg.max_key_nodes,
             cfg.max_route_points,
+            sensed=cfg.sensor is not None,
         )
 
     def part(self, lo: int, hi: int) -> Replanner:
@@ -102,15 +121,45 @@ class Replanner:
                 self._replan(i, carry, specs)
         return carry, specs
 
-    def _replan(self, i: int, carry, specs) -> None:
-        t = float(carry.steps[i]) * self.dt
-        pos = carry.state.pose[i, :2].astype(np.float64)
+    def _known_map(self, i: int, carry) -> GridMap:
+        """Mission ``i``'s own map as a grid: its occupied cells (ring and padding
+        dropped), one object per content."""
+        grid = self.grids[i]
+        occupied = carry.known[i][1 : grid.rows + 1, 1 : grid.cols + 1] >= OCCUPIED
+        key = (hashlib.sha256(np.packbits(occupied).tobytes()).hexdigest(),
+               grid.shape, grid.resolution, tuple(grid.origin))  # fmt: skip
+        known = self.known_maps.get(key)
+        if known is None:
+            known = GridMap(occupied, grid.resolution, grid.origin, grid.y_down,
+                            f"{grid.name} (as sensed)")  # fmt: skip
+            self.known_maps[key] = known
+            if len(self.known_maps) > MEMORY:
+                self.known_maps.popitem(last=False)
+        else:
+            self.known_maps.move_to_end(key)
+        return known
+
+    def _discs(self, i: int, carry, specs, t: float) -> tuple:
+        """``(x, y, r)`` of the discs mission ``i`` has seen, where they are at time
+        ``t`` [s]: known mode, the seen discs' true positions; sensed, its tracks'
+        predictions (:mod:`jaxnav.sense.tracks`)."""
+        if self.sensed:
+            tr = carry.tracks
+            age = t - tr.t_meas[i]
+            live = np.flatnonzero((age >= 0) & (age <= TRACK_COAST))
+            xy = tr.xy[i] + tr.vel[i] * np.maximum(age, 0.0)[:, None]
+            return tuple((*xy[j], float(tr.radius[i, j])) for j in live)
         obs = specs.obstacles
         seen = np.flatnonzero(carry.obs_seen[i] & carry.obs_on[i])
         age = np.maximum(t - carry.obs_t_on[i], 0.0)
         xy = obs.xy[i] + obs.vel[i] * age[:, None]
-        discs = tuple((*xy[j], float(obs.radius[i, j])) for j in seen)
-        grid = self.grids[i]
+        return tuple((*xy[j], float(obs.radius[i, j])) for j in seen)
+
+    def _replan(self, i: int, carry, specs) -> None:
+        t = float(carry.steps[i]) * self.dt
+        pos = carry.state.pose[i, :2].astype(np.float64)
+        discs = self._discs(i, carry, specs, t)
+        grid = self._known_map(i, carry) if self.sensed else self.grids[i]
         start = _start_cell(grid, pos, self.clearances(grid, discs))
         goal = np.asarray(specs.goal[i], dtype=np.float64)
         cells = (tuple(world_to_cell(grid, p).tolist()) for p in (start, goal))
@@ -130,7 +179,7 @@ class Replanner:
         carry.route_idx[i] = 0
         legs = np.diff(np.concatenate([pos[None], plan.targets]), axis=0)
         carry.best_remaining[i] = np.float32(np.hypot(*legs.T).sum())
-        carry.n_replans[i] += 1
+        carry.n_replans[i] += int(carry.steps[i] > 0)  # a sensed first plan: not
         self.events.append((self.offset + i, int(carry.steps[i]), plan.route))
 
 

@@ -14,9 +14,10 @@ import numpy as np
 
 from jaxnav.control.dwa import LOOP_COMPILER_OPTIONS
 from jaxnav.maps.clearance import make_clearance_map
+from jaxnav.maps.occupancy import make_occupancy
 from jaxnav.mission import loop
 from jaxnav.mission.aids import MODES
-from jaxnav.mission.chunks import run_chunks
+from jaxnav.mission.chunks import SENSED_CHUNK, run_chunks
 from jaxnav.mission.loop import MissionMetrics
 from jaxnav.mission.replan import Replanner
 from jaxnav.mission.spec import (
@@ -44,8 +45,13 @@ class MissionResult:
         obstacles: the scenario's obstacle specs.
         dt: [s] step.
         scenario: the :class:`~jaxnav.experiments.scenario.Scenario`, if any.
-        route: float ``[n, 2]`` the dense route of the first plan [m].
+        route: float ``[n, 2]`` the dense route of the first plan [m] (a sensed
+            robot's: made from its first scan).
         replans: ``(step, route [n, 2])`` of every replan.
+        known: ``(step, uint8 [rows, cols])`` snapshots of a sensed robot's own map
+            (:mod:`jaxnav.sense.mapping`; the ring and padding of its grid
+            included), at the start and after each chunk; empty when the robot is
+            given the map.
     """
 
     metrics: MissionMetrics  # of NumPy scalars
@@ -57,6 +63,7 @@ class MissionResult:
     scenario: Any = None
     route: np.ndarray | None = None
     replans: tuple = ()
+    known: tuple = ()
 
     @property
     def reason(self) -> str:
@@ -131,11 +138,13 @@ def to_numpy(tree):
 @functools.partial(
     jax.jit, static_argnames=("cfg", "n_steps"), compiler_options=LOOP_COMPILER_OPTIONS
 )
-def _advance(carry, spec, cmap, weights, cfg, n_steps):
-    return loop.advance(carry, spec, cmap, weights, cfg, n_steps)
+def _advance(carry, spec, cmap, weights, cfg, n_steps, world):
+    return loop.advance(carry, spec, cmap, weights, cfg, n_steps, world)
 
 
-_init = jax.jit(loop.init_carry)
+_init = jax.jit(
+    loop.init_carry, static_argnames="cfg", compiler_options=LOOP_COMPILER_OPTIONS
+)
 
 
 def simulate(scenario, cfg: MissionConfig | None = None, chunk: int = 200):
@@ -143,7 +152,10 @@ def simulate(scenario, cfg: MissionConfig | None = None, chunk: int = 200):
 
     The scan runs ``chunk`` steps at a time and stops once the mission is done;
     between chunks the mission is replanned when it asks
-    (:mod:`jaxnav.mission.replan`, its planner's ``replan`` aid).
+    (:mod:`jaxnav.mission.replan`, its planner's ``replan`` aid). A sensed mission
+    (``[planner] map = "sensed"``) runs in chunks of
+    :data:`~jaxnav.mission.chunks.SENSED_CHUNK` steps, as its plans come from what
+    it sees.
 
     Args:
         scenario: a validated scenario.
@@ -170,16 +182,29 @@ def simulate(scenario, cfg: MissionConfig | None = None, chunk: int = 200):
     replanner = Replanner.for_batch(
         [scenario.grid], [scenario.planner.astar_options(scenario.robot)], cfg
     )
-    carry = _init(spec, cmap)
+    sensed = cfg.sensor is not None
+    world = None
+    if sensed:
+        world = make_occupancy(scenario.grid, (cfg.sensor.block,) * 2)
+        chunk = SENSED_CHUNK
+    carry = _init(spec, cmap, cfg, world)
     first = np.asarray(loop.trajectory_row(carry))[None]
+    known = [(0, carry.known)] if sensed else []
 
     def advance(c, sp):
-        return _advance(c, sp, cmap, weights, cfg, chunk)
+        c, rows = _advance(c, sp, cmap, weights, cfg, chunk, world)
+        if sensed:  # the robot's map after each chunk, for the figures
+            known.append((len(known) * chunk, c.known))
+        return c, rows
 
     carry, rows, _ = run_chunks(advance, carry, spec, cfg.max_steps, chunk, replanner)
     m = to_numpy(loop.metrics(carry, cfg))
     traj = np.concatenate([first, *rows], axis=0)
     steps = int(m.steps)
+    events = [(step, route) for _, step, route in replanner.events]
+    route = np.asarray(plan.route)
+    if sensed and events and events[0][0] == 0:  # the first plan, from the first scan
+        route = np.asarray(events.pop(0)[1])
     return MissionResult(
         metrics=m,
         trajectory=traj[: steps + 1],
@@ -188,6 +213,7 @@ def simulate(scenario, cfg: MissionConfig | None = None, chunk: int = 200):
         obstacles=tuple(scenario.obstacles),
         dt=cfg.dwa.dt,
         scenario=scenario,
-        route=np.asarray(plan.route),
-        replans=tuple((step, route) for _, step, route in replanner.events),
+        route=route,
+        replans=tuple(events),
+        known=tuple((min(k, steps), np.asarray(a)) for k, a in known),
     )

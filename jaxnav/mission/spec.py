@@ -18,20 +18,26 @@ The scan that runs a spec is :mod:`jaxnav.mission.loop`. NumPy only (no jax).
 from __future__ import annotations
 
 import math
+import zlib
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
 
+from jaxnav.maps.clearance import subdivision
+from jaxnav.maps.occupancy import cells_crossed
 from jaxnav.planning.geometry import arc_lengths
 from jaxnav.planning.keynodes import pad_key_nodes
 from jaxnav.planning.route import global_plan
-from jaxnav.presets import PAPER_OBSTACLE_RADIUS, paper_config, preset
+from jaxnav.presets import PAPER_OBSTACLE_RADIUS, SENSOR, paper_config, preset
 from jaxnav.types import (
     DWAConfig,
     KeyNodes,
     RobotParams,
     Route,
+    SensorConfig,
+    SensorParams,
     State,
     float32_leaves,
 )
@@ -55,6 +61,8 @@ __all__ = [
     "scenario_params",
     "scenario_spec",
     "config_for",
+    "sensor_config",
+    "mission_key",
     "stack_pytrees",
 ]
 
@@ -97,6 +105,9 @@ class MissionConfig:
         straight_through: with ``soft``, drive the argmax command and take the
             soft command's gradient (:func:`jaxnav.control.dwa.straight_through`):
             the trajectory is the hard DWA's.
+        sensor: ``None``: the robot is given the map (``[planner] map =
+            "known"``); else the shapes of its lidar and its own map (``"sensed"``,
+            :mod:`jaxnav.sense`; :func:`sensor_config`).
     """
 
     dwa: DWAConfig = field(default_factory=paper_config)
@@ -107,6 +118,7 @@ class MissionConfig:
     soft: bool = False
     max_discs: int = 4
     straight_through: bool = False
+    sensor: SensorConfig | None = None
 
     def __post_init__(self):
         if (
@@ -176,6 +188,8 @@ class MissionSpec(NamedTuple):
     params: MissionParams
     route: Route  # the dense global route (guidance, blocked-route checks)
     aids: Aids
+    sensor: SensorParams  # the lidar (read only by a sensed MissionConfig)
+    key: Array  # uint32[2] PRNG key of the sensor's noise and dropout
 
 
 def make_obstacles(obstacles, n_slots: int) -> DynamicObstacles:
@@ -291,7 +305,17 @@ def make_route(xy, max_points: int, spacing: float = 0.25) -> Route:
 
 
 def make_spec(
-    start, goal, targets, obstacles, robot, params, cfg, route=None, aids=None
+    start,
+    goal,
+    targets,
+    obstacles,
+    robot,
+    params,
+    cfg,
+    route=None,
+    aids=None,
+    sensor=None,
+    key=None,
 ) -> MissionSpec:
     """A :class:`MissionSpec` from plain values (NumPy leaves).
 
@@ -307,6 +331,9 @@ def make_spec(
         route: float ``[n, 2]`` the dense route [m] (default: start, then the
             targets).
         aids: :class:`Aids` (default: :func:`paper_aids`, all off).
+        sensor: :class:`~jaxnav.types.SensorParams` (default:
+            :data:`jaxnav.presets.SENSOR`).
+        key: uint32[2] the sensor noise's PRNG key (default: zeros).
     """
     if route is None:
         route = np.concatenate([np.asarray(start, float).reshape(3)[None, :2], targets])
@@ -322,6 +349,8 @@ def make_spec(
         params=params,
         route=make_route(route, cfg.max_route_points),
         aids=paper_aids() if aids is None else aids,
+        sensor=float32_leaves(SENSOR if sensor is None else sensor),
+        key=np.zeros(2, np.uint32) if key is None else np.asarray(key, np.uint32),
     )
 
 
@@ -342,12 +371,15 @@ def scenario_spec(scenario, cfg: MissionConfig):
     """``(MissionSpec, GlobalPlan)`` of a
     :class:`~jaxnav.experiments.scenario.Scenario`: its planner
     (:class:`~jaxnav.mission.planner.Planner`) plans once, here, on the NumPy side.
+    A sensed robot (``planner.map == "sensed"``) has no map to plan on: its spec
+    starts with the straight way to the goal, and its first plan is made from its
+    first scan (:mod:`jaxnav.mission.replan`).
     """
     robot = scenario.robot
     planner = scenario.planner
-    plan = global_plan(
-        scenario.grid, scenario.start[:2], scenario.goal, planner.astar_options(robot)
-    )
+    sensed = planner.map == "sensed"
+    options = None if sensed else planner.astar_options(robot)
+    plan = global_plan(scenario.grid, scenario.start[:2], scenario.goal, options)
     spec = make_spec(
         scenario.start,
         scenario.goal,
@@ -358,6 +390,8 @@ def scenario_spec(scenario, cfg: MissionConfig):
         cfg,
         route=plan.route,
         aids=planner.aids(),
+        sensor=scenario.sensor.params,
+        key=mission_key(scenario.sensor.seed, Path(scenario.source).stem),
     )
     return spec, plan
 
@@ -372,7 +406,72 @@ def config_for(scenario, base: MissionConfig | None = None) -> MissionConfig:
     dwa = scenario.planner.dwa_config(base.dwa)
     discs = max(base.max_discs, len(scenario.obstacles))
     steps = max(int(np.ceil(scenario.max_time / dwa.dt - 1e-9)), base.max_steps)
-    return replace(base, dwa=dwa, max_steps=steps, max_discs=discs)
+    sensor = None
+    if scenario.planner.map == "sensed":
+        grid, s = scenario.grid, scenario.sensor
+        sensor = sensor_config(
+            [s.params], s.beams, [scenario.robot], [scenario.planner], dwa,
+            grid.resolution, subdivision(grid.shape, grid.resolution), discs,
+        )  # fmt: skip
+    return replace(base, dwa=dwa, max_steps=steps, max_discs=discs, sensor=sensor)
+
+
+CAP_MARGIN = 0.1  # [m] the local clearance's cap beyond the largest radius + safety
+
+
+def sensor_config(
+    sensors,
+    beams: int,
+    robots,
+    planners,
+    dwa: DWAConfig,
+    cell: float,
+    subdivision: int,
+    max_discs: int,
+) -> SensorConfig:
+    """The static :class:`~jaxnav.types.SensorConfig` of a group of sensed missions
+    that share their beam count, map resolution and field subdivision.
+
+    The cast reaches the farthest distance a scan is used to (``min(range_max,
+    max(mark_range, clear_range))``); the local window covers that and what the
+    robot's obstacle terms read around it (the DWA's look-ahead ``v_max T`` and the
+    route look-ahead point's reach ``lookahead + v_max lookahead_time``), plus the
+    cap; the cap is :data:`CAP_MARGIN` beyond the largest radius + safety.
+
+    Args:
+        sensors: the missions' :class:`~jaxnav.types.SensorParams` (floats).
+        beams: beams per scan.
+        robots: their :class:`~jaxnav.types.RobotParams`.
+        planners: their :class:`~jaxnav.mission.planner.Planner` (the route
+            look-ahead).
+        dwa: the group's DWA config (``predict_time``).
+        cell: [m] the maps' resolution; subdivision: their fields' factor.
+        max_discs: the missions' disc slots.
+    """
+    reach = max(min(s.range_max, max(s.mark_range, s.clear_range)) for s in sensors)
+    cap = max(float(r.radius + r.safety) for r in robots) + CAP_MARGIN
+    look = max(float(r.v_max) * dwa.predict_time for r in robots)
+    look = max([look] + [p.lookahead + float(r.v_max) * p.lookahead_time
+                         for p, r in zip(planners, robots, strict=True)])  # fmt: skip
+    half = max(reach, look) + cap
+    return SensorConfig(
+        beams=int(beams),
+        steps=cells_crossed(reach, cell),
+        cell=float(cell),
+        subdivision=int(subdivision),
+        window=2 * int(math.ceil(half / cell - 1e-9)) + 1,
+        cap=cap,
+        discs=max(1, min(max_discs, 2 * dwa.max_obstacles)),
+        noisy=any(s.noise > 0 or s.dropout > 0 for s in sensors),
+    )
+
+
+def mission_key(seed: int, name: str) -> np.ndarray:
+    """uint32[2]: the PRNG key of a mission's sensor noise: from the ``[sensor]``
+    seed and the scenario's name (so every weight setting and planner of a sweep
+    sees the same noise on the same scenario, and the key does not depend on the
+    batch)."""
+    return np.array([int(seed) & 0xFFFFFFFF, zlib.crc32(name.encode())], np.uint32)
 
 
 def stack_pytrees(items):

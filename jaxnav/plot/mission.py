@@ -2,7 +2,10 @@
 
 Every run is drawn with its recovery modes (markers on the trajectory where the
 robot rotated in place, backed up, waited or evaded) and its replans (the new
-routes, thin, and where they were made). Every writer renders to a temporary file
+routes, thin, and where they were made). A sensed run (``[planner] map =
+"sensed"``) also shows what its robot knew: its own map at the end (unknown cells
+grey, the cells it marked from returns off discs red) with a few of its scans along
+the path, and in the GIF its map as it grew. Every writer renders to a temporary file
 beside the target and moves it into place (:func:`jaxnav.atomic.atomic_path`), so a
 reader never sees a half-written file.
 """
@@ -14,15 +17,29 @@ from pathlib import Path
 import numpy as np
 from matplotlib.animation import FuncAnimation, PillowWriter
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
 from jaxnav.atomic import atomic_path
 from jaxnav.maps.grid import GridMap
+from jaxnav.maps.occupancy import BORDER, DISC, FREE, OCCUPIED, UNKNOWN
 from jaxnav.planning.geometry import arc_lengths, polyline_curvature, turn_angles
 from jaxnav.plot.grid import draw_grid
+from jaxnav.plot.scan import draw_beams
 
-__all__ = ["plot_mission", "plot_missions", "plot_curvature", "animate_mission"]
+__all__ = [
+    "plot_mission",
+    "plot_missions",
+    "plot_curvature",
+    "animate_mission",
+    "draw_known",
+]
+
+# the robot's own map: unknown grey, free white, disc marks light red, occupied dark
+_KNOWN_COLOURS = {UNKNOWN: "0.78", FREE: "white", DISC: "#f4a6a6", OCCUPIED: "0.2",
+                  BORDER: "0.2"}  # fmt: skip
+_SCANS_DRAWN = 4  # scans along the path in a sensed run's figure
 
 # recovery mode (jaxnav.mission.aids.MODES, 0 = drive) -> marker colour
 _MODE_COLOURS = {1: "magenta", 2: "saddlebrown", 3: "gold", 4: "crimson"}
@@ -77,8 +94,46 @@ def _draw_run(ax, result, color, label, plan_color=None, plan_label=None):
     ax.plot(goal[0], goal[1], "b*", ms=10)
 
 
+def draw_known(ax, grid: GridMap, known) -> None:
+    """Draw a robot's own map (uint8, :mod:`jaxnav.maps.occupancy` values, with the
+    ring and padding of its grid) over ``grid``'s extent on ``ax``."""
+    cells = np.asarray(known)[1 : grid.rows + 1, 1 : grid.cols + 1]
+    values = sorted(_KNOWN_COLOURS)
+    x0, x1, y0, y1 = grid.extent
+    ax.imshow(cells, cmap=ListedColormap([_KNOWN_COLOURS[v] for v in values]),
+              vmin=values[0] - 0.5, vmax=values[-1] + 0.5, origin="lower",
+              extent=(x0, x1, y0, y1), interpolation="nearest")  # fmt: skip
+    ax.set_xlim(x0, x1)
+    ax.set_ylim((y1, y0) if grid.y_down else (y0, y1))
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+
+
+def _draw_scans(ax, grid: GridMap, result) -> None:
+    """A few of the robot's scans along its path (the true world, as the lidar saw
+    it; the discs where they were)."""
+    from jaxnav.batch import scan  # jax only where a sensed run is drawn
+
+    sensor = result.scenario.sensor
+    traj = result.trajectory
+    p = sensor.params
+    for i, k in enumerate(np.linspace(0, len(traj) - 1, _SCANS_DRAWN).astype(int)):
+        xy, on = result.obstacle_xy(int(k))
+        discs = [(*c, o.radius) for c, a, o in zip(xy, on, result.obstacles,
+                                                   strict=True) if a]  # fmt: skip
+        s = scan(grid, traj[k, :3], sensor.beams, p.fov, p.range_min, p.range_max,
+                 discs)  # fmt: skip
+        reach = max(p.mark_range, p.clear_range)
+        ranges = np.where(s.ranges <= reach, s.ranges, np.inf)
+        draw_beams(ax, traj[k, :3], s.angles, ranges, reach, color="tab:purple",
+                   every=max(1, sensor.beams // 90),
+                   label="scans (marking range)" if i == 0 else None)  # fmt: skip
+
+
 def plot_mission(grid: GridMap, result, path, title: str | None = None, paths=()):
-    """PNG of one mission: map, global key-node path, trajectory, obstacles.
+    """PNG of one mission: map, global key-node path, trajectory, obstacles; for a
+    sensed mission also the robot's own map at the end, with a few scans.
 
     Args:
         grid: the map.
@@ -87,8 +142,9 @@ def plot_mission(grid: GridMap, result, path, title: str | None = None, paths=()
         title: figure title (default: the outcome).
         paths: extra ``(label, xy [n, 2], color)`` polylines (e.g. other A* paths).
     """
-    fig = Figure(figsize=(6, 6))
-    ax = fig.add_subplot()
+    sensed = bool(getattr(result, "known", ()))
+    fig = Figure(figsize=(11.5 if sensed else 6, 6))
+    ax = fig.add_subplot(1, 2 if sensed else 1, 1)
     draw_grid(ax, grid)
     for label, xy, color in paths:
         xy = np.asarray(xy)
@@ -102,6 +158,13 @@ def plot_mission(grid: GridMap, result, path, title: str | None = None, paths=()
         f"L = {float(m.path_length):.1f} m"
     )
     ax.legend(loc="best", fontsize=7)
+    if sensed:
+        ax2 = fig.add_subplot(1, 2, 2)
+        draw_known(ax2, grid, result.known[-1][1])
+        _draw_scans(ax2, grid, result)
+        _draw_run(ax2, result, "tab:blue", "trajectory")
+        ax2.set_title("what the robot knew at the end (grey: unknown)", fontsize=9)
+        ax2.legend(loc="best", fontsize=7)
     return _save(fig, path)
 
 
@@ -154,7 +217,8 @@ def plot_curvature(grid: GridMap, result, path, title: str = ""):
 
 
 def animate_mission(grid: GridMap, result, path, fps: int = 10, max_frames: int = 150):
-    """Animated GIF of a mission: the robot, its trail and the dynamic discs."""
+    """Animated GIF of a mission: the robot, its trail and the dynamic discs (for a
+    sensed mission over its own map as it grew)."""
     path = Path(path)
     traj = result.trajectory
     n = len(traj)
@@ -164,9 +228,16 @@ def animate_mission(grid: GridMap, result, path, fps: int = 10, max_frames: int 
     ax = fig.add_subplot()
     radius = float(result.scenario.robot.radius) if result.scenario else 0.2
 
+    snapshots = list(getattr(result, "known", ()))  # a sensed robot's growing map
+    steps = np.array([k for k, _ in snapshots])
+
     def draw(k):
         ax.clear()
-        draw_grid(ax, grid)
+        if snapshots:
+            i = max(int(np.searchsorted(steps, k, side="right")) - 1, 0)
+            draw_known(ax, grid, snapshots[i][1])
+        else:
+            draw_grid(ax, grid)
         if result.plan is not None and result.plan.success:
             key = np.asarray(result.plan.key_xy)
             ax.plot(key[:, 0], key[:, 1], "--", color="tab:orange", lw=1)

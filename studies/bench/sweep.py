@@ -97,7 +97,7 @@ def child(size: str, out: str, result: str) -> None:
     steps = int(res.table["steps"].sum())
     # the single batch: the first chunk again, compiled and warm
     cases = sweep.study_cases(st)
-    rows, specs, cmaps, cfgs, options = sweep.missions(st, cases)
+    rows, specs, cmaps, cfgs, options, _ = sweep.missions(st, cases)
     shape = tuple(max(c.field.shape[i] for c in cmaps) for i in (0, 1))
     first = [r for r in rows if r["group"] == 0][: res.chunk]
     t1 = time.perf_counter()

@@ -200,7 +200,7 @@ st = study.parse_study({"study": {"chunk": 1024, "max_steps": 600},
                         "planners": [{"name": "improved", "kind": "improved"}],
                         "weights": {"heading": [0.1 * k for k in range(1, 11)]}}, "x")
 cases = sweep.study_cases(st)
-rows, specs, cmaps, cfgs, options = sweep.missions(st, cases)
+rows, specs, cmaps, cfgs, options, _ = sweep.missions(st, cases)
 shape = tuple(max(c.field.shape[i] for c in cmaps) for i in (0, 1))
 run = [pd.DataFrame(sweep.run_chunk(rows, specs, cmaps, shape, cfgs[0], 1024,
                                     cases, options, local_mesh(jax.devices()[:d])))

@@ -43,7 +43,7 @@ def test_study_crosses_weights_with_paper_defaults_and_lists_missions(first_run)
     st, _ = first_run
     assert len(st.weights) == 8  # 2 x 1 x 2 x 2, velocity from the paper preset
     assert all(w[1] == pytest.approx(0.1) for w in st.weights)
-    rows, specs, cmaps, cfgs, options = sweep.missions(st)
+    rows, specs, cmaps, cfgs, options, _ = sweep.missions(st)
     assert len(rows) == 1 * 2 * 8 and len(specs) == 2 and len(cmaps) == 1
     assert [r["mission"] for r in rows] == list(range(16))
     assert [r["planner"] for r in rows] == ["traditional"] * 8 + ["improved-lin2"] * 8

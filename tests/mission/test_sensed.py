@@ -1,0 +1,100 @@
+"""The sensed robot (``[planner] map = "sensed"``) in closed loop: it cannot know what
+it has not seen, it plans from what it has, and the judge still reads the true
+world."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from jaxnav.experiments.scenario import parse_scenario
+from jaxnav.maps.clearance import bilinear, make_clearance_map
+from jaxnav.maps.occupancy import OCCUPIED, make_occupancy
+from jaxnav.mission.result import simulate
+
+RES = 0.25
+# a 12 m x 8 m hall; a pocket open to the west, closed 9 m in: the straight way from
+# the start (1, 4) to the goal (11, 4) runs into it
+POCKET = (5.0, 9.0, 3.0, 5.0)  # x0, x1, y0, y1 [m]
+
+
+def _hall_rows():
+    occ = np.zeros((32, 48), bool)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+    x0, x1, y0, y1 = (int(v / RES) for v in POCKET)
+    occ[y0, x0 : x1 + 1] = occ[y1, x0 : x1 + 1] = True
+    occ[y0 : y1 + 1, x1] = True
+    return ["".join("@" if v else "." for v in row) for row in occ]
+
+
+def _hall(mode: str, **sensor):
+    return parse_scenario(
+        {
+            "map": {"rows": _hall_rows(), "resolution": RES},
+            "start": {"x": 1.0, "y": 4.0},
+            "goal": {"x": 11.0, "y": 4.0},
+            "robot": {"preset": "jackal"},
+            "planner": {"map": mode, "max_time": 100.0, "switch_radius": 0.5},
+            "sensor": sensor,
+        },
+        f"hall-{mode}",
+    )
+
+
+@pytest.fixture(scope="module")
+def runs():
+    """The known robot's run and the sensed one's, whose lidar sees 3 m: the
+    pocket's end lies beyond its range_max from the start."""
+    return simulate(_hall("known")), simulate(_hall("sensed", range_max=3.0))
+
+
+def _in_pocket(traj):
+    x0, x1, y0, y1 = POCKET
+    xy = traj[:, :2]
+    return (
+        (xy[:, 0] > x0 + 0.6)
+        & (xy[:, 0] < x1 - 0.2)
+        & (xy[:, 1] > y0 + 0.3)
+        & (xy[:, 1] < y1 - 0.3)
+    )
+
+
+def test_a_sensed_robot_drives_into_a_dead_end_it_cannot_see_and_leaves_it(runs):
+    known, sensed = runs
+    assert known.reason == "success" and sensed.reason == "success"
+    assert not _in_pocket(known.trajectory).any()  # given the map, it never enters
+    inside = _in_pocket(sensed.trajectory)
+    assert inside.any()  # it had not seen the far wall
+    assert not inside[-20:].any()  # and left again
+    assert int(sensed.metrics.n_replans) >= 1
+    # its first plan, made from its first scan, runs into the pocket
+    assert sensed.route is not None and (sensed.route[:, 0] > POCKET[1] - 1).any()
+    assert float(sensed.metrics.time_s) > float(known.metrics.time_s)
+
+
+def test_a_sensed_robot_knows_only_what_it_saw(runs):
+    _, sensed = runs
+    sc = _hall("sensed", range_max=3.0)
+    world = make_occupancy(sc.grid, sensed.known[-1][1].shape)
+    first, last = sensed.known[0][1], sensed.known[-1][1]
+    truth = world.cells >= OCCUPIED
+    # nothing it marked is absent from the world; its first map lacks the far wall
+    assert not np.any((last >= OCCUPIED) & ~truth)
+    x1 = int(POCKET[1] / RES) + 1  # the pocket's end wall, in the ringed grid
+    wall = slice(int(POCKET[2] / RES) + 1, int(POCKET[3] / RES) + 2)
+    assert not np.any(first[wall, x1] >= OCCUPIED)
+    assert np.any(last[wall, x1] >= OCCUPIED)
+    assert len(sensed.known) > 2  # its map after each chunk, for the figures
+
+
+def test_the_judge_reads_the_true_map(runs):
+    _, sensed = runs
+    sc = _hall("sensed", range_max=3.0)
+    cmap = make_clearance_map(sc.grid)
+    xy = sensed.trajectory[:, :2].astype(np.float64)
+    gap = bilinear(np.asarray(cmap.field, np.float64), cmap.origin,
+                   float(cmap.resolution), xy[:, 0], xy[:, 1])  # fmt: skip
+    gap = gap - float(sc.robot.radius)
+    assert float(sensed.metrics.min_clearance) == pytest.approx(gap.min(), abs=1e-4)
+    # success by the true goal distance
+    assert np.hypot(*(xy[-1] - np.asarray(sc.goal))) <= sc.goal_tolerance + 1e-6
