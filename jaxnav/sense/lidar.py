@@ -128,7 +128,8 @@ def _walk(x, y, cos, sin, grid: OccupancyGrid, steps: int):
     row = jnp.broadcast_to(row0.astype(jnp.int32), (n,))
     dist = jnp.where(start < 0, 0.0, FAR) * jnp.ones((n,), jnp.float32)
     cell = jnp.broadcast_to(start, (n,))
-    init = (col, row, next_x, next_y, jnp.zeros((n,), jnp.float32), dist, cell)
+    t0 = jnp.zeros_like(next_x)  # (of the inputs' type: varying under shard_map)
+    init = (col, row, next_x, next_y, t0, dist, cell)
     carry, _ = lax.scan(body, init, None, length=steps)
     return carry[5], carry[6]
 

@@ -98,3 +98,30 @@ def test_the_judge_reads_the_true_map(runs):
     assert float(sensed.metrics.min_clearance) == pytest.approx(gap.min(), abs=1e-4)
     # success by the true goal distance
     assert np.hypot(*(xy[-1] - np.asarray(sc.goal))) <= sc.goal_tolerance + 1e-6
+
+
+def test_a_sensed_sweep_gives_the_single_missions_rows(runs, tmp_path):
+    import json
+
+    from jaxnav.experiments.study import load_study
+    from jaxnav.experiments.sweep import run_study
+
+    rows = json.dumps(_hall_rows())
+    (tmp_path / "hall.toml").write_text(
+        f'[map]\nrows = {rows}\nresolution = {RES}\n[start]\nx = 1.0\ny = 4.0\n'
+        '[goal]\nx = 11.0\ny = 4.0\n[robot]\npreset = "jackal"\n[planner]\n'
+        'map = "sensed"\nmax_time = 100.0\nswitch_radius = 0.5\n[sensor]\n'
+        "range_max = 3.0\n"
+    )
+    (tmp_path / "study.toml").write_text(
+        '[study]\nchunk = 4\n[suite]\nscenarios = ["hall.toml"]\n[weights]\n'
+        "heading = [0.4, 0.6]\n"
+    )
+    table = run_study(load_study(tmp_path / "study.toml"), tmp_path / "out",
+                      progress=False).table  # fmt: skip
+    assert list(table["success"]) == [True, True]
+    row = table.iloc[0]  # the paper's weights, as the single run
+    single = runs[1]
+    assert row["reason"] == single.reason and row["n_replans"] >= 1
+    assert row["time_s"] == pytest.approx(float(single.metrics.time_s), abs=0.25)
+    assert np.isnan(row["plan_length"]) and row["plan_turns"] == -1  # no prior plan
