@@ -156,6 +156,15 @@ def load_tune_study(path) -> TuneStudy:
 
 def _suite(ctx, table, where, base) -> Suite:
     scen, refs, rnd, barn_suite = parse_suite(ctx, table, where, base)
+    # the loss differentiates the loop through the map it reads: the known one
+    sensed = [f"{where}.scenarios[{i}]" for i, s in enumerate(scen)
+              if s.planner.map == "sensed"]  # fmt: skip
+    sensed += [f"{where}.{k}.map" for k, t in (("random", rnd), ("barn", barn_suite))
+               if t is not None and t.map == "sensed"]  # fmt: skip
+    if sensed:
+        ctx.fail(sensed[0], "sensed", "gradient tuning runs on known maps only "
+                 "(map = \"known\"); judge tuned weights on sensed missions with "
+                 "jaxnav sweep")  # fmt: skip
     return Suite(tuple(scen), tuple(refs), rnd, barn_suite)
 
 

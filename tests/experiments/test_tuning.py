@@ -93,6 +93,8 @@ def _parse(tmp_path, data):
         ({"holdout": {"barn": {"data": TINY, "worlds": [400]}}}, "holdout.barn.worlds"),
         ({"holdout": {"barn": {"data": "/nope"}}}, "holdout.barn.data"),
         ({"weights": {}}, "weights"),
+        ({"suite": {"random": {"n": 1, "map": "sensed"}}}, "suite.random.map"),
+        ({"holdout": {"barn": {"data": TINY, "map": "sensed"}}}, "holdout.barn.map"),
     ],
 )
 def test_bad_tune_tables_are_refused_naming_the_key(tmp_path, patch, where):
