@@ -149,13 +149,19 @@ def wait_needed(pos, target, xy, vel, radius, on, need):
     return jnp.any(moving & crosses) & ~jnp.any(hit)
 
 
-def flee_command(state, info, cmap, xy, vel, radius, threat):
+def flee_command(state, info, cmap, xy, vel, radius, threat, cap=None):
     """The command of ``EVADE``: the sample whose constant-command arc keeps the
     largest least gap, over the next :data:`FLEE_HORIZON` seconds, to the
     threatening discs (``threat``) and to the static map, among the admissible
     samples (among all valid ones when none is admissible: braking in place would
     be hit). It looks further ahead than the DWA's horizon, which a slow robot needs
     to get out of the way in time.
+
+    Args:
+        cap: [m] where ``cmap`` is truncated (a sensed robot's local field reads
+            ``cap`` wherever the map is farther): there the static map does not
+            count, so the discs decide between arcs that keep clear of it (else
+            they would all tie at ``cap``). ``None``: the exact field.
 
     Returns:
         f32[2] ``[v, w]``.
@@ -174,7 +180,11 @@ def flee_command(state, info, cmap, xy, vel, radius, threat):
         oy = xy[j, 1] + vel[j, 1] * t
         d = jnp.sqrt((px - ox) ** 2 + (py - oy) ** 2) - radius[j]
         gap = jnp.minimum(gap, jnp.where(threat[j], d, _FAR))
-    gap = jnp.minimum(gap, lookup_clearance(cmap, jnp.stack([px, py], axis=-1)))
+    static = lookup_clearance(cmap, jnp.stack([px, py], axis=-1))
+    if cap is None:
+        gap = jnp.minimum(gap, static)
+    else:
+        gap = jnp.where(static < cap, jnp.minimum(gap, static), gap)
     worst = jnp.min(gap, axis=1)  # [N]
     usable = jnp.where(jnp.any(info.admissible), info.admissible, info.valid)
     best = jnp.argmax(jnp.where(usable, worst, -_FAR))

@@ -49,6 +49,7 @@ import jax.numpy as jnp
 
 from jaxnav.control import dwa, dynamics
 from jaxnav.control.clearance import lookup_clearance
+from jaxnav.gate import when
 from jaxnav.mission import aids as help_
 from jaxnav.mission.aids import BACKUP, DRIVE, EVADE, ROTATE, WAIT
 from jaxnav.mission.spec import (
@@ -265,20 +266,33 @@ def init_carry(
     )
     if cfg is None or cfg.sensor is None:
         return c0
-    known, tracks = _sense(
+    known, tracks = _look(
         mapping.initial_map(world.cells), tracking.init(n), spec.start.pose.astype(f32),
         jnp.zeros((), i32), jnp.zeros((), f32), spec, world, obs.xy, on0, cfg
-    )
+    )  # the first scan, at the start
     return c0._replace(known=known, tracks=tracks, replan=spec.aids.replan)
 
 
-def _sense(known, tracks, pose, steps, t, spec: MissionSpec, world, xy, on, cfg):
+def _sense(known, tracks, pose, steps, t, spec: MissionSpec, world, xy, on, cfg,
+           running=True):  # fmt: skip
     """The robot's map and tracks after a scan at ``pose`` and time ``t`` [s] of
-    the world (its grid and its active discs ``on`` at ``xy`` f32[n, 2]); a scan
-    the sensor's period does not call for leaves both as they are."""
+    the world (its grid and its active discs ``on`` at ``xy`` f32[n, 2]), when the
+    sensor's period calls for one at step ``steps`` (and the mission is
+    ``running``); else both as they are. A batch skips the scan on a step where no
+    robot takes one (:func:`jaxnav.gate.when`)."""
+    period = jnp.maximum(jnp.round(spec.sensor.period / cfg.dwa.dt), 1.0)
+    due = ((steps % period.astype(jnp.int32)) == 0) & running
+
+    def look(known, tracks, pose, steps, t, spec, world, xy, on):
+        return _look(known, tracks, pose, steps, t, spec, world, xy, on, cfg)
+
+    return when(due, look, (known, tracks), known, tracks, pose, steps, t, spec,
+                world, xy, on)  # fmt: skip
+
+
+def _look(known, tracks, pose, steps, t, spec: MissionSpec, world, xy, on, cfg):
+    """One scan and what the robot learns from it (:func:`_sense`)."""
     sensor, scfg = spec.sensor, cfg.sensor
-    period = jnp.maximum(jnp.round(sensor.period / cfg.dwa.dt), 1.0).astype(jnp.int32)
-    due = (steps % period) == 0
     pose = jax.lax.stop_gradient(pose)  # what the robot learns is not differentiable
     obs = spec.obstacles
     gap = jnp.sqrt(jnp.sum((xy - pose[None, :2]) ** 2, axis=1)) - obs.radius
@@ -290,13 +304,10 @@ def _sense(known, tracks, pose, steps, t, spec: MissionSpec, world, xy, on, cfg)
     hits = lidar.cast(pose[:2], angles, world, discs, scfg.steps)
     key = jax.random.fold_in(spec.key, steps) if scfg.noisy else None
     reading = lidar.measure(hits, sensor, key)
-    new_known = mapping.update(known, world.origin, world.resolution, pose, reading,
-                               sensor, scfg)  # fmt: skip
-    found, centre, radius = tracking.measure_discs(pose, reading, sensor, k)
-    new_tracks = tracking.update(tracks, idx, found, centre, radius, t)
-    known = jnp.where(due, new_known, known)
-    tracks = jax.tree.map(lambda a, b: jnp.where(due, a, b), new_tracks, tracks)
-    return known, tracks
+    known = mapping.update(known, world.origin, world.resolution, pose, reading,
+                           sensor, scfg)  # fmt: skip
+    found, centre, radius, whole = tracking.measure_discs(pose, reading, sensor, k)
+    return known, tracking.update(tracks, idx, found, centre, radius, whole, t)
 
 
 def _nearest(seen: Obstacles, gap, k: int) -> Obstacles:
@@ -414,8 +425,13 @@ def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg, world
     mode = _mode(c, aids, info, err, stalled, wait, evading, robot, dt)
     braking = dynamics.braking_command(c.state, robot, cfg.dwa)
     rec_vel, rec_ok = help_.recovery_command(mode, info, err, robot.w_max, braking)
+    # a sensed robot keeps away from every disc it tracks as it flees, not only
+    # from the threatening ones (it may know them only as well as it sees them), and
+    # reads its field as truncated
+    cap = None if cfg.sensor is None else cfg.sensor.cap
+    flee_from = threat if cfg.sensor is None else visible
     flee = help_.flee_command(
-        c.state, info, view, seen.xy, vel_now, seen.radius, threat
+        c.state, info, view, seen.xy, vel_now, seen.radius, flee_from, cap
     )
     rec_vel = jnp.where(mode == EVADE, flee, rec_vel)
     mode = jnp.where(rec_ok | (mode == EVADE), mode, DRIVE)
@@ -519,7 +535,7 @@ def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg, world
     )
     if cfg.sensor is not None:  # the scan at t + dt, where the robot now is
         known, tracks = _sense(c.known, c.tracks, new.pose, steps, t + dt, spec,
-                               world, xy_next, on, cfg)  # fmt: skip
+                               world, xy_next, on, cfg, ~c.done)  # fmt: skip
         stepped = stepped._replace(known=known, tracks=tracks)
     out = jax.tree.map(lambda a, b: jnp.where(c.done, a, b), c, stepped)
     return out, trajectory_row(out)

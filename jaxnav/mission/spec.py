@@ -62,6 +62,7 @@ __all__ = [
     "scenario_spec",
     "config_for",
     "sensor_config",
+    "sensed_sizes",
     "mission_key",
     "stack_pytrees",
 ]
@@ -408,15 +409,12 @@ def config_for(scenario, base: MissionConfig | None = None) -> MissionConfig:
     steps = max(int(np.ceil(scenario.max_time / dwa.dt - 1e-9)), base.max_steps)
     sensor = None
     if scenario.planner.map == "sensed":
-        grid, s = scenario.grid, scenario.sensor
-        sensor = sensor_config(
-            [s.params], s.beams, [scenario.robot], [scenario.planner], dwa,
-            grid.resolution, subdivision(grid.shape, grid.resolution), discs,
-        )  # fmt: skip
+        sensor = sensed_sizes(scenario.grid, scenario.sensor, scenario.robot,
+                              scenario.planner, dwa, discs)[0]  # fmt: skip
     return replace(base, dwa=dwa, max_steps=steps, max_discs=discs, sensor=sensor)
 
 
-CAP_MARGIN = 0.1  # [m] the local clearance's cap beyond the largest radius + safety
+CAP_MARGIN = 0.01  # [m] the local clearance's cap beyond what bilinear reads need
 
 
 def sensor_config(
@@ -449,7 +447,8 @@ def sensor_config(
         max_discs: the missions' disc slots.
     """
     reach = max(min(s.range_max, max(s.mark_range, s.clear_range)) for s in sensors)
-    cap = max(float(r.radius + r.safety) for r in robots) + CAP_MARGIN
+    spread = math.sqrt(2.0) * cell / subdivision  # [m] a field cell's diagonal
+    cap = max(float(r.radius + r.safety) for r in robots) + spread + CAP_MARGIN
     look = max(float(r.v_max) * dwa.predict_time for r in robots)
     look = max([look] + [p.lookahead + float(r.v_max) * p.lookahead_time
                          for p, r in zip(planners, robots, strict=True)])  # fmt: skip
@@ -464,6 +463,19 @@ def sensor_config(
         discs=max(1, min(max_discs, 2 * dwa.max_obstacles)),
         noisy=any(s.noise > 0 or s.dropout > 0 for s in sensors),
     )
+
+
+def sensed_sizes(grid, sensor, robot, planner, dwa: DWAConfig, max_discs: int):
+    """``(SensorConfig, map_cells, window_cells, local_cells)`` of one sensed
+    mission on ``grid`` (:func:`sensor_config`; ``sensor`` a
+    :class:`~jaxnav.experiments.scenario.SensorSpec`): for its memory estimate
+    (:func:`jaxnav.memory.sensed_needs`)."""
+    res = grid.resolution
+    cfg = sensor_config([sensor.params], sensor.beams, [robot], [planner], dwa, res,
+                        subdivision(grid.shape, res), max_discs)  # fmt: skip
+    cells = max(grid.rows + 2, cfg.block) * max(grid.cols + 2, cfg.block)
+    local = (cfg.block * cfg.subdivision) ** 2
+    return cfg, cells, cfg.window**2, local
 
 
 def mission_key(seed: int, name: str) -> np.ndarray:

@@ -15,9 +15,10 @@ off it. The rules:
   least-squares circle fit to all its returns then refine both. A disc seen from
   far away by one beam is a small disc.
 * **Tracking** (:func:`update`): an alpha-beta filter per disc (alpha
-  :data:`ALPHA`, beta :data:`BETA`): the first measurement starts the track at rest;
-  each later one corrects the predicted position by ``alpha`` times the residual and
-  the velocity by ``beta / dt`` times it. A track without returns coasts at its
+  :data:`ALPHA`, beta :data:`BETA`): the first measurement starts the track at rest,
+  the second starts its velocity at the difference of the two; each later one
+  corrects the predicted position by ``alpha`` times the residual and the velocity
+  by ``beta / dt`` times it. A track without returns coasts at its
   velocity for :data:`COAST` seconds, then is dropped (until it is seen again).
 * **What the DWA gets** (:func:`obstacles`): the tracked discs at their predicted
   positions, with their estimated velocities, the nearest ones first.
@@ -35,8 +36,16 @@ from jaxnav.presets import TRACK_ALPHA, TRACK_BETA, TRACK_COAST
 from jaxnav.sense.lidar import Reading, beam_angles
 from jaxnav.types import Obstacles, SensorParams
 
-__all__ = ["ALPHA", "BETA", "COAST", "Tracks", "init", "measure_discs", "update",
-           "obstacles"]  # fmt: skip
+__all__ = [
+    "ALPHA",
+    "BETA",
+    "COAST",
+    "Tracks",
+    "init",
+    "measure_discs",
+    "update",
+    "obstacles",
+]
 
 Array = Any
 ALPHA, BETA = TRACK_ALPHA, TRACK_BETA  # the filter's position and velocity gains
@@ -53,6 +62,8 @@ class Tracks(NamedTuple):
     vel: Array  # f32[n, 2] [m/s] filtered velocity
     radius: Array  # f32[n] [m] estimated radius
     t_meas: Array  # f32[n] [s] time of the last measurement (1e9: never)
+    n_meas: Array  # int32[n] measurements since the track (re)started, at most 2
+    sized: Array  # bool[n] its radius came from a whole view
 
 
 def init(n: int) -> Tracks:
@@ -63,6 +74,8 @@ def init(n: int) -> Tracks:
         jnp.zeros((n, 2), f32),
         jnp.zeros((n,), f32),
         jnp.full((n,), _NEVER, f32),
+        jnp.zeros((n,), jnp.int32),
+        jnp.zeros((n,), bool),
     )
 
 
@@ -82,8 +95,14 @@ def measure_discs(pose, reading: Reading, params: SensorParams, slots: int):
         params: the sensor (``fov``).
         slots: static, the discs the cast tested.
 
+    A view is *whole* when the disc's returns span at least three beams and the
+    beam beside each extreme one returns from farther away (or nothing): nothing
+    nearer hides part of the disc and the field of view does not cut it; otherwise
+    the measured radius is a lower bound (:func:`update`).
+
     Returns:
-        ``(found, centre, radius)``: bool[slots], f32[slots, 2] [m], f32[slots] [m].
+        ``(found, centre, radius, whole)``: bool[slots], f32[slots, 2] [m],
+        f32[slots] [m], bool[slots].
     """
     n = reading.range.shape[0]
     ang = beam_angles(pose[2], params.fov, n)
@@ -106,7 +125,26 @@ def measure_discs(pose, reading: Reading, params: SensorParams, slots: int):
     py = pose[1] + reading.range * jnp.sin(ang)
     for _ in range(_FIT_STEPS):
         centre, radius = _fit_step(px, py, mine, centre, radius)
-    return found, centre, radius
+    return found, centre, radius, _whole(reading, mine, ang, a0, params.fov)
+
+
+def _whole(reading: Reading, mine, ang, a0, fov):
+    """bool[slots]: whether each disc's view is whole (:func:`measure_discs`)."""
+    n = reading.range.shape[0]
+    signed = wrap_angle(ang[None, :] - a0[:, None])  # [slots, n]
+    lo = jnp.argmin(jnp.where(mine, signed, _FAR), axis=1)  # the extreme beams
+    hi = jnp.argmax(jnp.where(mine, signed, -_FAR), axis=1)
+    full = fov >= 2.0 * jnp.pi - 1e-4  # beam n - 1 points where beam 0 does
+
+    def beside(b, step):
+        nb = b + step
+        wrapped = jnp.where(nb < 0, nb + n - 1, jnp.where(nb > n - 1, nb - n + 1, nb))
+        inside = (nb >= 0) & (nb <= n - 1)
+        clear = reading.range[wrapped] > reading.range[b]  # farther, or nothing
+        clear = clear & (reading.kind[wrapped] != reading.kind[b])
+        return jnp.where(inside, clear, full & clear)
+
+    return (jnp.sum(mine, axis=1) >= 3) & beside(lo, -1) & beside(hi, 1)
 
 
 def _fit_step(px, py, mine, centre, radius):
@@ -131,30 +169,49 @@ def _fit_step(px, py, mine, centre, radius):
     return jnp.where(ok[:, None], new_c, centre), jnp.where(ok, new_r, radius)
 
 
-def update(tracks: Tracks, idx, found, centre, radius, t) -> Tracks:
+def update(tracks: Tracks, idx, found, centre, radius, whole, t) -> Tracks:
     """The tracks after the measurements of one scan at time ``t`` [s].
+
+    A radius from a whole view sizes the track (smoothed by ``alpha``); one from a
+    partial view (part of the disc hidden, :func:`measure_discs`) is a lower bound:
+    the track keeps the larger of it and what it had, and a sized track keeps its
+    predicted position and velocity (a partial view's centre is biased).
 
     Args:
         tracks: the tracks before.
         idx: int32[slots] the mission's disc slot of each measured slot (distinct).
-        found, centre, radius: :func:`measure_discs`'s result.
+        found, centre, radius, whole: :func:`measure_discs`'s result.
         t: f32[] [s] the scan's time.
     """
-    xy, vel, r, t_meas = (a[idx] for a in tracks)
+    xy, vel, r, t_meas, n_meas, sized = (a[idx] for a in tracks)
     dt = t - t_meas
     alive = (dt >= 0) & (dt <= COAST)  # (never seen: t_meas 1e9, dt < 0)
+    step = jnp.where(alive & (dt > 0), dt, 1.0)
     pred = xy + vel * jnp.where(alive, dt, 0.0)[:, None]
     resid = centre - pred
-    gain = BETA / jnp.where(alive & (dt > 0), dt, 1.0)
     new_xy = jnp.where(alive[:, None], pred + ALPHA * resid, centre)
-    new_vel = jnp.where(alive[:, None], vel + gain[:, None] * resid, 0.0)
-    new_r = jnp.where(alive, r + ALPHA * (radius - r), radius)
+    new_vel = jnp.where(alive[:, None], vel + (BETA / step)[:, None] * resid, 0.0)
+    # the second measurement starts the velocity at the difference of the two
+    second = alive & (n_meas == 1)
+    new_xy = jnp.where(second[:, None], centre, new_xy)
+    new_vel = jnp.where(second[:, None], (centre - xy) / step[:, None], new_vel)
+    sized = alive & sized
+    # a partial view of a sized disc is biased (part of it hidden): the track
+    # keeps its prediction, only seen again
+    partial = sized & ~whole
+    new_xy = jnp.where(partial[:, None], pred, new_xy)
+    new_vel = jnp.where(partial[:, None], vel, new_vel)
+    smoothed = jnp.where(sized, r + ALPHA * (radius - r), radius)
+    new_r = jnp.where(whole, smoothed, jnp.maximum(jnp.where(alive, r, 0.0), radius))
+    new_n = jnp.where(alive, jnp.minimum(n_meas + 1, 2), 1)
     keep = ~found
     new = Tracks(
         jnp.where(keep[:, None], xy, new_xy),
         jnp.where(keep[:, None], vel, new_vel),
         jnp.where(keep, r, new_r),
         jnp.where(keep, t_meas, t),
+        jnp.where(keep, n_meas, new_n).astype(jnp.int32),
+        jnp.where(keep, sized, sized | whole),
     )
     return jax.tree.map(lambda a, b: a.at[idx].set(b), tracks, new)
 

@@ -88,8 +88,7 @@ def _case(seed: int):
     and up to three discs that do not cover the start."""
     rng = np.random.default_rng(seed)
     rows, cols = rng.integers(6, 24, 2)
-    base = random_map(int(cols), int(rows), float(rng.uniform(0.05, 0.35)),
-                      seed=seed)  # fmt: skip
+    base = random_map(int(cols), int(rows), float(rng.uniform(0.05, 0.35)), seed=seed)
     res = float(rng.uniform(0.1, 1.0))
     grid = GridMap(base.occupied, res, tuple(rng.uniform(-5, 5, 2)))
     free = np.argwhere(~grid.occupied)
@@ -124,8 +123,9 @@ def _run(grid, xy, angles, discs):
     steps = cells_crossed(64.0 * grid.resolution, grid.resolution)  # the whole map
     grid_shapes = world.cells.shape
     assert steps >= grid_shapes[0] + grid_shapes[1]
-    hits = _cast(steps)(jnp.asarray(xy, jnp.float32), jnp.asarray(angles), world,
-                        _obstacles(discs))  # fmt: skip
+    hits = _cast(steps)(
+        jnp.asarray(xy, jnp.float32), jnp.asarray(angles), world, _obstacles(discs)
+    )
     return np.asarray(hits.dist), np.asarray(hits.kind)
 
 
@@ -164,8 +164,15 @@ def test_kind_names_what_each_beam_hit():
 def test_rep117_inf_beyond_range_max_and_minus_inf_too_close():
     grid = GridMap(np.zeros((20, 20), bool), 1.0)
     # 10 m to the east wall, 1.5 m to the south one, 0.05 m to a disc's edge
-    s = jaxnav.scan(grid, (10.0, 1.5, 0.0), beams=3, fov=math.pi, range_max=5.0,
-                    range_min=0.1, discs=[(10.0, 3.05, 1.5)])  # fmt: skip
+    s = jaxnav.scan(
+        grid,
+        (10.0, 1.5, 0.0),
+        beams=3,
+        fov=math.pi,
+        range_max=5.0,
+        range_min=0.1,
+        discs=[(10.0, 3.05, 1.5)],
+    )
     # beams at -pi/2 (south wall, 1.5 m), 0 (east wall, 10 m), +pi/2 (the disc)
     assert s.ranges[0] == pytest.approx(1.5, abs=1e-5)
     assert s.ranges[1] == math.inf  # the wall lies beyond range_max
@@ -178,27 +185,42 @@ def test_scan_json_writes_null_for_no_return(tmp_path, capsys):
 
     path = tmp_path / "room.txt"  # a 12 m x 12 m room of 1 m cells
     path.write_text("\n".join(["0" * 12] * 12) + "\n")
-    argv = ["scan", str(path), "--pose", "3,6,0", "--beams", "5", "--fov",
-            "6.283185307", "--range-max", "7", "--json"]  # fmt: skip
+    argv = [
+        "scan",
+        str(path),
+        "--pose",
+        "3,6,0",
+        "--beams",
+        "5",
+        "--fov",
+        "6.283185307",
+        "--range-max",
+        "7",
+        "--json",
+    ]
     assert main(argv) == 0
     out = json.loads(capsys.readouterr().out)
     assert set(out) == {"angles", "ranges"}
     # west 3 m, south 6 m, east 9 m (beyond 7: no return), north 6 m, west again
     assert out["ranges"][2] is None
-    assert out["ranges"][:2] + out["ranges"][3:] == pytest.approx([3, 6, 6, 3],
-                                                                  abs=1e-4)  # fmt: skip
-    assert out["angles"] == pytest.approx(list(np.linspace(-math.pi, math.pi, 5)),
-                                          abs=1e-6)  # fmt: skip
+    assert out["ranges"][:2] + out["ranges"][3:] == pytest.approx(
+        [3, 6, 6, 3], abs=1e-4
+    )
+    assert out["angles"] == pytest.approx(
+        list(np.linspace(-math.pi, math.pi, 5)), abs=1e-6
+    )
 
 
 def _flat_wall_reading(noise, dropout, key, n=4000):
     """Readings of ``n`` beams at the map border 10 m ahead (fov ~ 0)."""
     grid = GridMap(np.zeros((3, 12), bool), 1.0)
     world = make_occupancy(grid)
-    hits = _cast(20)(jnp.asarray([2.0, 1.5]), jnp.zeros(n, jnp.float32), world,
-                     _obstacles([]))  # fmt: skip
-    params = SensorParams(*(np.float32(v) for v in (0.1, 0.1, 30.0, noise, dropout,
-                                                     3, 3, 0)))  # fmt: skip
+    hits = _cast(20)(
+        jnp.asarray([2.0, 1.5]), jnp.zeros(n, jnp.float32), world, _obstacles([])
+    )
+    params = SensorParams(
+        *(np.float32(v) for v in (0.1, 0.1, 30.0, noise, dropout, 3, 3, 0))
+    )
     return np.asarray(lidar.rep117(lidar.measure(hits, params, key)))
 
 
@@ -240,8 +262,14 @@ def test_batched_scans_equal_single_ones():
     discs = _obstacles([(15, 15, 0.4)])
     params = jax.tree.map(np.float32, jaxnav.presets.SENSOR)
     steps = cells_crossed(10.0, 1.0)
-    many = batch.scans(poses, world, jax.tree.map(lambda a: np.stack([a] * 11), discs),
-                       params, 90, steps)  # fmt: skip
+    many = batch.scans(
+        poses,
+        world,
+        jax.tree.map(lambda a: np.stack([a] * 11), discs),
+        params,
+        90,
+        steps,
+    )
 
     @jax.jit
     def single(pose):
@@ -251,6 +279,7 @@ def test_batched_scans_equal_single_ones():
     for i in range(11):
         one = single(poses[i])
         # the unbatched program rounds differently in the last bits (float32)
-        np.testing.assert_allclose(np.asarray(many.range[i]), np.asarray(one.range),
-                                   atol=2e-5)  # fmt: skip
+        np.testing.assert_allclose(
+            np.asarray(many.range[i]), np.asarray(one.range), atol=2e-5
+        )
         np.testing.assert_array_equal(np.asarray(many.kind[i]), np.asarray(one.kind))

@@ -26,8 +26,9 @@ from jaxnav.types import Obstacles, SensorConfig, SensorParams
 
 
 def _params(fov=2 * math.pi, mark=2.5, clear=3.0, range_max=30.0):
-    return SensorParams(*(np.float32(v) for v in (fov, 0.1, range_max, 0.0, 0.0,
-                                                   mark, clear, 0.0)))  # fmt: skip
+    return SensorParams(
+        *(np.float32(v) for v in (fov, 0.1, range_max, 0.0, 0.0, mark, clear, 0.0))
+    )
 
 
 def _discs(items=(), n=2) -> Obstacles:
@@ -44,10 +45,12 @@ def _scan_and_update(cfg: SensorConfig):
     @jax.jit
     def run(known, world, pose, discs, params):
         angles = lidar.beam_angles(pose[2], params.fov, cfg.beams)
-        reading = lidar.measure(lidar.cast(pose[:2], angles, world, discs, cfg.steps),
-                                params)  # fmt: skip
-        return mapping.update(known, world.origin, world.resolution, pose, reading,
-                              params, cfg)  # fmt: skip
+        reading = lidar.measure(
+            lidar.cast(pose[:2], angles, world, discs, cfg.steps), params
+        )
+        return mapping.update(
+            known, world.origin, world.resolution, pose, reading, params, cfg
+        )
 
     return run
 
@@ -64,9 +67,14 @@ def _room(rows=30, cols=30, res=0.2):
 
 
 def _cfg(grid, window=41, subdivision=1, cap=0.5):
-    return SensorConfig(beams=720, steps=cells_crossed(3.0, grid.resolution),
-                        cell=grid.resolution, subdivision=subdivision,
-                        window=window, cap=cap)  # fmt: skip
+    return SensorConfig(
+        beams=720,
+        steps=cells_crossed(3.0, grid.resolution),
+        cell=grid.resolution,
+        subdivision=subdivision,
+        window=window,
+        cap=cap,
+    )
 
 
 def test_a_scan_clears_what_it_sees_and_marks_what_it_hits():
@@ -77,8 +85,9 @@ def test_a_scan_clears_what_it_sees_and_marks_what_it_hits():
     assert np.all(np.asarray(known0)[world.cells == BORDER] == BORDER)
     assert np.all(np.asarray(known0)[world.cells != BORDER] == UNKNOWN)
     pose = jnp.asarray([-1.0 + 15 * 0.2 + 0.1, 2.0 + 15 * 0.2 + 0.1, 0.0])  # (15, 15)
-    known = np.asarray(_scan_and_update(cfg)(known0, world, pose, _discs(),
-                                             _params(clear=2.0)))  # fmt: skip
+    known = np.asarray(
+        _scan_and_update(cfg)(known0, world, pose, _discs(), _params(clear=2.0))
+    )
     inner = known[1:31, 1:31]  # the map's cells (ring and padding dropped)
     # the wall's near face is hit (within 2.5 m) and marked; behind it stays unknown
     assert np.all(inner[11:19, 18] == OCCUPIED)
@@ -134,8 +143,12 @@ def _brute_clearance(occupied_ringed, origin, res, f, points, cap):
         dx = np.maximum(np.maximum(x0 - x, x - x0 - res), 0.0)
         dy = np.maximum(np.maximum(y0 - y, y - y0 - res), 0.0)
         d = np.hypot(dx, dy).min() if len(rr) else np.inf
-        edge = min(x - origin[0], origin[0] + cols * res - x, y - origin[1],
-                   origin[1] + rows * res - y)  # fmt: skip
+        edge = min(
+            x - origin[0],
+            origin[0] + cols * res - x,
+            y - origin[1],
+            origin[1] + rows * res - y,
+        )
         out.append(min(d, edge, cap))
     return np.array(out)
 
@@ -145,10 +158,10 @@ def test_local_clearance_is_the_truncated_distance_to_every_known_obstacle(f):
     rng = np.random.default_rng(f)
     res = 0.3
     rows, cols = 26, 22
-    cfg = SensorConfig(beams=8, steps=8, cell=res, subdivision=f, window=11,
-                       cap=0.55)  # fmt: skip
-    known = rng.choice([UNKNOWN, FREE, DISC, OCCUPIED], (rows, cols),
-                       p=[0.3, 0.5, 0.05, 0.15]).astype(np.uint8)  # fmt: skip
+    cfg = SensorConfig(beams=8, steps=8, cell=res, subdivision=f, window=11, cap=0.55)
+    known = rng.choice(
+        [UNKNOWN, FREE, DISC, OCCUPIED], (rows, cols), p=[0.3, 0.5, 0.05, 0.15]
+    ).astype(np.uint8)
     known[0], known[-1], known[:, 0], known[:, -1] = BORDER, BORDER, BORDER, BORDER
     origin = np.array([2.0, -1.0], np.float32)
     for xy in (
@@ -156,15 +169,20 @@ def test_local_clearance_is_the_truncated_distance_to_every_known_obstacle(f):
         [2.0 + 11.5 * res, -1.0 + 13.2 * res],
         [2.0 + 20.5 * res, -1.0 + 24.6 * res],
     ):  # corner, middle, corner
-        view = _local(cfg)(jnp.asarray(known), jnp.asarray(origin), np.float32(res),
-                           jnp.asarray(xy, jnp.float32))  # fmt: skip
+        view = _local(cfg)(
+            jnp.asarray(known),
+            jnp.asarray(origin),
+            np.float32(res),
+            jnp.asarray(xy, jnp.float32),
+        )
         field = np.asarray(view.field)[1:-1, 1:-1]  # the window, without its ring
         h = res / f
         n = field.shape[0]
         assert n == cfg.window * f
         ox, oy = (float(v) + h for v in view.origin)  # the window's corner
-        centres = [(ox + (j + 0.5) * h, oy + (i + 0.5) * h)
-                   for i in range(n) for j in range(n)]  # fmt: skip
+        centres = [
+            (ox + (j + 0.5) * h, oy + (i + 0.5) * h) for i in range(n) for j in range(n)
+        ]
         blocked = known >= OCCUPIED  # disc marks are left to the tracks
         ref = _brute_clearance(blocked, origin, res, f, centres, cfg.cap)
         np.testing.assert_allclose(field.reshape(-1), ref, atol=1e-5)
