@@ -27,6 +27,7 @@ __all__ = [
     "Need",
     "map_needs",
     "batch_needs",
+    "sensed_needs",
     "peak_bytes",
     "check",
     "parse_size",
@@ -46,6 +47,12 @@ DEVICE_FIELD_CELL = 20  # per field cell and copy: the field on the device + cor
 STEP = 60  # per mission and step: its trajectory row (device, host, concatenation)
 MISSION = 64 * KiB  # per mission in a batch: the DWA's working set
 ROW = 2 * KiB  # per mission of a sweep: its row before and after the run
+# a sensed mission (jaxnav.sense), per mission of a batch:
+KNOWN_CELL = 6  # per map cell: the robot's own map (copies in the carry, on the
+# host between chunks) and the world's grid its lidar casts against
+LOCAL_CELL = 48  # per field cell of the local clearance's block, every step
+WINDOW_CELL = 32  # per map cell of the marking window, every scan
+BEAM = 32  # per beam: the cast and the reading
 
 
 class MemoryBudgetError(ValueError):
@@ -120,6 +127,35 @@ def batch_needs(
             cause_fields,
         ),
     ]
+
+
+def sensed_needs(
+    batch: int,
+    map_cells: int,
+    window_cells: int,
+    local_cells: int,
+    beams: int,
+    cause: str,
+) -> list[Need]:
+    """The needs of a batch of sensed missions beyond :func:`batch_needs`: each
+    robot's own map and the world's grid it scans, and what a step computes from
+    them (the local clearance field, the marking window, the scan).
+
+    Args:
+        batch: missions per call.
+        map_cells: cells of the (largest, ringed) map.
+        window_cells: map cells of the marking window.
+        local_cells: field cells of the local clearance's block.
+        beams: beams per scan.
+        cause: the input that sets them (the sensed planner and ``[sensor]``).
+    """
+    per_mission = (
+        KNOWN_CELL * map_cells
+        + LOCAL_CELL * local_cells
+        + WINDOW_CELL * window_cells
+        + BEAM * beams
+    )
+    return [Need("what sensed robots know and scan", per_mission * batch, cause)]
 
 
 def peak_bytes(needs: Iterable[Need]) -> int:

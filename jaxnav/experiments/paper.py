@@ -30,6 +30,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 from tqdm import tqdm
 
 from jaxnav.atomic import check_target
@@ -297,58 +298,92 @@ def report(tables, figs, study, versions, settings, barn_rows=None) -> str:
         base = BARN_BASELINE
         parts += [
             "## BARN (jaxnav/maps/barn.py)",
-            "The jackal preset (radius 0.2 m + safety 0.1 m, v <= 0.5 m/s), the "
-            "paper's weights, BARN's start, goal, 1 m goal radius and 100 s limit; "
-            "one run per world (the simulation is deterministic; BARN's protocol "
-            "averages 10 Gazebo runs). `score`: BARN's `success * OT / clip(AT, 2 OT, "
-            "8 OT)`. The published move_base DWA baseline on the 50 protocol worlds: "
-            f"success {base['success']}, collision {base['collision']}, timeout "
-            f"{base['timeout']}; it sees the worlds only through a 2-D lidar, while "
-            "this planner is given the grid.",
+            "The Jackal's disc (radius 0.2 m + safety 0.1 m), the paper's weights, "
+            "BARN's start, goal, 1 m goal radius and 100 s limit; one run per world "
+            "(the simulation is deterministic; BARN's protocol averages 10 Gazebo "
+            "runs). `jackal`: v <= 0.5 m/s (move_base's limits); `jackal_fast`: "
+            "v <= 2 m/s, the Jackal's full speed. `paper`: the paper's method as "
+            "written; `known`: every aid on, given the map; `sensed`: every aid on, "
+            "knowing only what its lidar has seen (the Jackal's Hokuyo, 720 beams "
+            "over 270 degrees a step, BARN's costmap ranges). `score`: BARN's "
+            "`success * OT / clip(AT, 2 OT, 8 OT)`, at most 0.5. The published "
+            "move_base DWA baseline on the 50 protocol worlds: success "
+            f"{base['success']}, collision {base['collision']}, timeout "
+            f"{base['timeout']}, through a 2-D lidar alone; the BARN Challenge's "
+            "entries, also lidar-only at up to 2 m/s, report "
+            "simulation scores of about 0.40-0.45. Those ran in Gazebo (physics, "
+            "wheel slip, a rectangular footprint); here the robot is a kinematic "
+            "unicycle disc, so compare the rows, not the decimals.",
             to_markdown(barn_rows),
         ]
     return "\n\n".join(parts) + "\n"
 
 
 BARN_BASELINE = {"success": 0.88, "collision": 0.048, "timeout": 0.072}  # move_base
+# The BARN stage's configurations: (label, robot preset, planner variant); each
+# preset's planners run as one study in its own folder (out/barn, out/barn_fast).
+BARN_CONFIGS = (
+    ("paper", "jackal", {"name": "paper", "kind": "improved", "paper": True}),
+    ("known", "jackal", {"name": "known", "kind": "improved", "map": "known"}),
+    ("sensed", "jackal", {"name": "sensed", "kind": "improved", "map": "sensed"}),
+    ("known, fast", "jackal_fast",
+     {"name": "known, fast", "kind": "improved", "map": "known"}),
+    ("sensed, fast", "jackal_fast",
+     {"name": "sensed, fast", "kind": "improved", "map": "sensed"}),
+)  # fmt: skip
+_BARN_FOLDERS = {"jackal": "barn", "jackal_fast": "barn_fast"}
+# what each row is compared with (BARN's README and the BARN Challenge's reports)
+BARN_REFERENCE = {
+    "paper": "",
+    "known": "",
+    "sensed": "move_base DWA (lidar only, v <= 0.5): success 0.88 on the 50 worlds",
+    "known, fast": "",
+    "sensed, fast": "challenge entries (lidar only, v <= 2, Gazebo): score about "
+    "0.40-0.45 of 0.5",
+}
 
 
-def barn_study(barn_dir, worlds=None):
-    """The BARN stage's study (:func:`barn_stage`): BARN's worlds (default all 300)
-    with the jackal robot and the paper's weights, as the paper wrote the method and
-    with the planning aids; validating it reads BARN's folder.
+def barn_study(barn_dir, worlds=None, preset: str = "jackal"):
+    """One BARN study of the BARN stage (:func:`barn_stage`): BARN's worlds (default
+    all 300) with one robot preset (``"jackal"``, v <= 0.5 m/s, or
+    ``"jackal_fast"``, v <= 2 m/s) and the paper's weights, under that preset's
+    configurations of :data:`BARN_CONFIGS` (the paper as written, the robot given the
+    map, the robot that sees only its lidar); validating it reads BARN's folder.
 
     Raises:
         ScenarioError: the folder is not BARN's or lacks some of the ``worlds``
             (one line naming ``--barn``).
     """
     worlds = "0:300" if worlds is None else list(worlds)  # a short error message
+    planners = [p for _, robot, p in BARN_CONFIGS if robot == preset]
     return parse_study(
         {
             "study": {"chunk": 300},
-            "suite": {"barn": {"data": str(barn_dir), "worlds": worlds}},
-            "planners": [
-                {"name": "paper", "kind": "improved", "paper": True},
-                {"name": "aids", "kind": "improved"},
-            ],
+            "suite": {"barn": {"data": str(barn_dir), "worlds": worlds,
+                               "preset": preset}},  # fmt: skip
+            "planners": planners,
         },
         source=f"jaxnav reproduce --barn {barn_dir}",
     )
 
 
 def barn_stage(barn_dir, out: Path, progress: bool, fresh: bool, worlds=None):
-    """BARN's worlds (default all 300) with the jackal robot and the paper's
-    weights, as the paper wrote the method and with the planning aids, as a sweep in
-    ``out/barn`` (resumable); returns the summary rows: per configuration, all the
-    worlds run and the 50-world protocol among them."""
-    study = barn_study(barn_dir, worlds)  # the study check_inputs checked
-    worlds = list(study.barn.worlds)
-    table = run_study(study, out / "barn", progress=progress, fresh=fresh).table
+    """BARN's worlds (default all 300) under :data:`BARN_CONFIGS`, the paper's
+    weights, as sweeps in ``out/barn`` and ``out/barn_fast`` (resumable); returns
+    the summary rows: per configuration, all the worlds run and the 50-world
+    protocol among them, beside what each is compared with."""
+    tables = []
+    for preset, folder in _BARN_FOLDERS.items():
+        study = barn_study(barn_dir, worlds, preset)  # the study check_inputs checked
+        tables.append(run_study(study, out / folder, progress=progress,
+                                fresh=fresh).table)  # fmt: skip
+    table = pd.concat(tables, ignore_index=True)
+    n_worlds = table["case"].nunique()
     world = table["case"].str.removeprefix("barn-").astype(int)
     rows = []
-    for config in CONFIGS:
+    for config, preset, _ in BARN_CONFIGS:
         for label, pick in (
-            (f"{len(worlds)} worlds", world >= 0),
+            (f"{n_worlds} worlds", world >= 0),
             ("50-world protocol", world.isin(barn.TEST_WORLDS)),
         ):
             g = table[(table["planner"] == config) & pick]
@@ -358,12 +393,14 @@ def barn_stage(barn_dir, out: Path, progress: bool, fresh: bool, worlds=None):
             rows.append(
                 {
                     "config": config,
+                    "robot": preset,
                     "worlds": label,
                     "n": len(g),
                     **outcome_rates(g["reason"].tolist()),
                     "score": float(g["score"].mean()),
                     "time_s_success": mean_of(ok["time_s"].tolist()),
                     "main_failure": _most([f for f in g["failure"] if f != "none"]),
+                    "reference": BARN_REFERENCE[config],
                 }
             )
     return rows
@@ -425,7 +462,9 @@ def check_inputs(out_dir, quick: bool = False, fresh: bool = False, barn_dir=Non
     for name in _OUTPUT_FILES:
         check_target(out / name)
     if barn_dir is not None:
-        check_out(barn_study(barn_dir, _barn_worlds(quick)), out / "barn", fresh)
+        for preset, folder in _BARN_FOLDERS.items():
+            study = barn_study(barn_dir, _barn_worlds(quick), preset)
+            check_out(study, out / folder, fresh)
 
 
 def _reproduce(out: Path, quick: bool, progress: bool, fresh: bool, barn_dir):

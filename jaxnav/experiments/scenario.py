@@ -105,6 +105,7 @@ from jaxnav.maps.builtin import load_map
 from jaxnav.maps.clearance import field_shape
 from jaxnav.maps.formats import rows_to_grid
 from jaxnav.mission.planner import PLANNER_FIELDS, Planner
+from jaxnav.mission.spec import sensed_sizes
 from jaxnav.planning.route import PLANNER_KINDS
 from jaxnav.types import RobotParams, SensorParams, Weights, float32_leaves
 
@@ -453,7 +454,7 @@ def scenario_needs(scenario: Scenario) -> list[memory.Need]:
     )
     dt = presets.preset(scenario.robot_preset)[2].dt
     steps = math.ceil(scenario.max_time / dt - 1e-9)
-    return memory.map_needs(grid.rows * grid.cols, rows * cols, where) + (
+    needs = memory.map_needs(grid.rows * grid.cols, rows * cols, where) + (
         memory.batch_needs(
             1,
             steps,
@@ -464,6 +465,17 @@ def scenario_needs(scenario: Scenario) -> list[memory.Need]:
             where,
         )
     )
+    if scenario.planner.map == "sensed":
+        dwa = scenario.planner.dwa_config(presets.preset(scenario.robot_preset)[2])
+        _, cells, window, local = sensed_sizes(
+            grid, scenario.sensor, scenario.robot, scenario.planner, dwa,
+            max(4, len(scenario.obstacles)),
+        )  # fmt: skip
+        cause = (f"{scenario.source}: planner.map = 'sensed' (sensor.beams = "
+                 f"{scenario.sensor.beams}; {where})")  # fmt: skip
+        needs += memory.sensed_needs(1, cells, window, local, scenario.sensor.beams,
+                                     cause)  # fmt: skip
+    return needs
 
 
 def _time_range(robot_preset: str) -> Range:

@@ -87,6 +87,7 @@ from jaxnav.mission.spec import (
     make_spec,
     mission_key,
     scenario_params,
+    sensed_sizes,
     sensor_config,
 )
 from jaxnav.planning.route import global_plan
@@ -551,7 +552,35 @@ def memory_needs(study, cases=None, chunk=None, n_devices=1) -> list[memory.Need
         steps_cause,
         f"{where}study.chunk = {study.chunk}, one field per mission ({biggest})",
     )
+    sensed = _sensed_sizes(study, cases)
+    if sensed is not None:
+        cells, window, local, beams = sensed
+        needs += memory.sensed_needs(
+            batch, cells, window, local, beams,
+            f"{where}sensed missions ({beams} beams; study.chunk = {study.chunk})",
+        )  # fmt: skip
     return needs
+
+
+def _sensed_sizes(study, cases):
+    """The largest sizes of the study's sensed missions (:func:`jaxnav.mission.
+    spec.sensed_sizes`: map cells, window cells, local field cells, beams), or
+    ``None`` when none is sensed."""
+    out = None
+    for case in cases:
+        for variant in study.planners or [None]:
+            own = variant is None
+            planner = case.planner if own else variant.for_case(case.planner)
+            if planner.map != "sensed":
+                continue
+            dwa = planner.dwa_config(preset(case.preset)[2])
+            _, cells, window, local = sensed_sizes(
+                case.grid, case.sensor, case.robot, planner, dwa,
+                max(MissionConfig().max_discs, len(case.obstacles)),
+            )  # fmt: skip
+            sizes = (cells, window, local, case.sensor.beams)
+            out = sizes if out is None else tuple(map(max, out, sizes))
+    return out
 
 
 def fit_chunk(study, cases=None, budget=None, n_devices: int = 1) -> int:

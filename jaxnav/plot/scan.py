@@ -18,8 +18,16 @@ from jaxnav.plot.grid import draw_grid
 __all__ = ["draw_beams", "plot_scan"]
 
 
-def draw_beams(ax, pose, angles, ranges, range_max: float, color="tab:red",
-               every: int = 1, label: str | None = "returns") -> None:  # fmt: skip
+def draw_beams(
+    ax,
+    pose,
+    angles,
+    ranges,
+    range_max: float,
+    color="tab:red",
+    every: int = 1,
+    label: str | None = "returns",
+) -> None:
     """Draw a scan's beams from ``pose`` on ``ax``: a line to each return and a dot
     on it; beams without a return (``+inf``) as faint lines to ``range_max``.
 
@@ -42,15 +50,18 @@ def draw_beams(ax, pose, angles, ranges, range_max: float, color="tab:red",
     pick[::every] = True
     starts = np.broadcast_to([x, y], ends.shape)
     segs = np.stack([starts, ends], 1)
-    ax.add_collection(LineCollection(segs[pick & hit], colors=color, linewidths=0.4,
-                                     alpha=0.35))  # fmt: skip
-    ax.add_collection(LineCollection(segs[pick & miss], colors=color,
-                                     linewidths=0.3, alpha=0.08))  # fmt: skip
+    ax.add_collection(
+        LineCollection(segs[pick & hit], colors=color, linewidths=0.4, alpha=0.35)
+    )
+    ax.add_collection(
+        LineCollection(segs[pick & miss], colors=color, linewidths=0.3, alpha=0.08)
+    )
     ax.plot(*ends[hit].T, ".", color=color, ms=2, label=label)
 
 
-def plot_scan(grid: GridMap, pose, scan, path, range_max: float,
-              title: str | None = None) -> Path:  # fmt: skip
+def plot_scan(
+    grid: GridMap, pose, scan, path, range_max: float, title: str | None = None
+) -> Path:
     """Write a PNG of ``grid`` with the beams of ``scan``
     (:class:`jaxnav.batch.Scan`) from ``pose``.
 
@@ -68,11 +79,19 @@ def plot_scan(grid: GridMap, pose, scan, path, range_max: float,
     draw_beams(ax, pose, scan.angles, scan.ranges, reach)
     x, y, th = (float(v) for v in pose)
     ax.plot(x, y, "o", color="tab:blue", ms=6, label="sensor")
-    ax.arrow(x, y, 0.6 * np.cos(th), 0.6 * np.sin(th), color="tab:blue",
-             width=0.02, length_includes_head=True)  # fmt: skip
+    ax.arrow(
+        x,
+        y,
+        0.6 * np.cos(th),
+        0.6 * np.sin(th),
+        color="tab:blue",
+        width=0.02,
+        length_includes_head=True,
+    )
     n_hit = int(np.isfinite(scan.ranges).sum())
-    ax.set_title(title or f"{grid.name}: {len(scan.ranges)} beams, {n_hit} returns",
-                 fontsize=9)  # fmt: skip
+    ax.set_title(
+        title or f"{grid.name}: {len(scan.ranges)} beams, {n_hit} returns", fontsize=9
+    )
     ax.legend(loc="best", fontsize=8, framealpha=0.8)
     fig.tight_layout()
     try:

@@ -92,8 +92,13 @@ def test_the_judge_reads_the_true_map(runs):
     sc = _hall("sensed", range_max=3.0)
     cmap = make_clearance_map(sc.grid)
     xy = sensed.trajectory[:, :2].astype(np.float64)
-    gap = bilinear(np.asarray(cmap.field, np.float64), cmap.origin,
-                   float(cmap.resolution), xy[:, 0], xy[:, 1])  # fmt: skip
+    gap = bilinear(
+        np.asarray(cmap.field, np.float64),
+        cmap.origin,
+        float(cmap.resolution),
+        xy[:, 0],
+        xy[:, 1],
+    )
     gap = gap - float(sc.robot.radius)
     assert float(sensed.metrics.min_clearance) == pytest.approx(gap.min(), abs=1e-4)
     # success by the true goal distance
@@ -108,7 +113,7 @@ def test_a_sensed_sweep_gives_the_single_missions_rows(runs, tmp_path):
 
     rows = json.dumps(_hall_rows())
     (tmp_path / "hall.toml").write_text(
-        f'[map]\nrows = {rows}\nresolution = {RES}\n[start]\nx = 1.0\ny = 4.0\n'
+        f"[map]\nrows = {rows}\nresolution = {RES}\n[start]\nx = 1.0\ny = 4.0\n"
         '[goal]\nx = 11.0\ny = 4.0\n[robot]\npreset = "jackal"\n[planner]\n'
         'map = "sensed"\nmax_time = 100.0\nswitch_radius = 0.5\n[sensor]\n'
         "range_max = 3.0\n"
@@ -117,8 +122,9 @@ def test_a_sensed_sweep_gives_the_single_missions_rows(runs, tmp_path):
         '[study]\nchunk = 4\n[suite]\nscenarios = ["hall.toml"]\n[weights]\n'
         "heading = [0.4, 0.6]\n"
     )
-    table = run_study(load_study(tmp_path / "study.toml"), tmp_path / "out",
-                      progress=False).table  # fmt: skip
+    table = run_study(
+        load_study(tmp_path / "study.toml"), tmp_path / "out", progress=False
+    ).table
     assert list(table["success"]) == [True, True]
     row = table.iloc[0]  # the paper's weights, as the single run
     single = runs[1]
