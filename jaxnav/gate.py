@@ -28,7 +28,9 @@ def when(pred, fn, default, *args):
 
     Args:
         pred: bool[] (one robot).
-        fn: a function of ``args``; called only where ``pred`` may hold.
+        fn: a function of ``args``; called only where ``pred`` may hold. It must
+            take every traced value it reads as an argument (a batched value it
+            closed over would have no batch axis in the batched rule).
         default: what to return otherwise (a pytree like ``fn``'s result).
         args: ``fn``'s arguments (pytrees of arrays).
     """

@@ -20,11 +20,8 @@ return within ``range_max`` (or a lost beam) reads ``+inf`` and a return nearer
 than ``range_min`` ``-inf`` (:func:`rep117`). Inside the loop the readings stay
 finite (:data:`FAR`), as everything the loop differentiates must.
 
-Batching: :mod:`jaxnav.batch` vmaps :func:`cast` with everything else of a mission.
-Its batching rule runs the robots in groups of :data:`GROUP` rather than as one
-vectorised walk over every beam of the batch: a walk carries seven numbers per
-beam from step to step, and for a group they stay in the CPU's caches (measured:
-about 1.9x faster on 2 cores at 1,024 robots, docs/notes.md). Results are the same.
+Batching: :mod:`jaxnav.batch` vmaps :func:`cast` with everything else of a
+mission; the walk of every beam of the batch then runs as one vectorised loop.
 """
 
 from __future__ import annotations
@@ -34,7 +31,6 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 from jax import lax
-from jax.custom_batching import custom_vmap
 
 from jaxnav.maps.occupancy import OCCUPIED
 from jaxnav.types import Obstacles, OccupancyGrid, SensorParams
@@ -43,7 +39,6 @@ __all__ = [
     "FAR",
     "NONE",
     "GRID",
-    "GROUP",
     "Cast",
     "Reading",
     "beam_angles",
@@ -55,7 +50,6 @@ __all__ = [
 Array = Any
 FAR = 1e9  # [m] no hit within the cast (a finite stand-in for +inf)
 NONE, GRID = -1, 0  # what a beam hit first; disc j of the cast is 1 + j
-GROUP = 8  # robots whose walks run together under vmap (see the module docstring)
 _BIG = 1e30  # [m] a walk's next boundary along an axis it never crosses
 
 
@@ -87,9 +81,15 @@ def beam_angles(theta, fov, beams: int):
 def _walk(x, y, cos, sin, grid: OccupancyGrid, steps: int):
     """``(f32[n], int32[n])``: the distance [m] at which each beam from ``(x, y)``
     enters its first occupied cell within ``steps`` crossed cells (:data:`FAR` if
-    none), and that cell's flat index (-1 if none)."""
+    none), and that cell's flat index (-1 if none).
+
+    The walk carries the flat index of its cell (a step along x moves it by one,
+    along y by a row): before its first hit a beam never leaves the grid, whose
+    ring of border cells stops it, and after it the walk's cells are not read.
+    """
     rows, cols = grid.cells.shape
     flat = jnp.asarray(grid.cells).reshape(-1)
+    n_cells = rows * cols
     res = grid.resolution
     u = (x - grid.origin[0]) / res  # the start in cell units
     v = (y - grid.origin[1]) / res
@@ -101,37 +101,30 @@ def _walk(x, y, cos, sin, grid: OccupancyGrid, steps: int):
     next_x = jnp.where(cos >= 0, col0 + 1.0 - u, u - col0) * dx  # first boundary
     next_y = jnp.where(sin >= 0, row0 + 1.0 - v, v - row0) * dy
     step_c = jnp.where(cos >= 0, 1, -1).astype(jnp.int32)
-    step_r = jnp.where(sin >= 0, 1, -1).astype(jnp.int32)
+    step_r = jnp.where(sin >= 0, cols, -cols).astype(jnp.int32)
     inside = (col0 >= 0) & (col0 < cols) & (row0 >= 0) & (row0 < rows)
     start = jnp.where(inside, row0 * cols + col0, -1.0).astype(jnp.int32)
 
     def body(carry, _):
-        col, row, tx, ty, t_in, dist, cell = carry
-        c = jnp.clip(col, 0, cols - 1)
-        r = jnp.clip(row, 0, rows - 1)
-        here = r * cols + c
-        blocked = flat[here] >= OCCUPIED  # OCCUPIED or BORDER
-        blocked = blocked | (col < 0) | (col >= cols) | (row < 0) | (row >= rows)
-        first = blocked & (dist >= FAR)
+        idx, tx, ty, t_in, dist, cell = carry
+        here = jnp.clip(idx, 0, n_cells - 1)
+        first = (flat[here] >= OCCUPIED) & (dist >= FAR)  # OCCUPIED or BORDER
         dist = jnp.where(first, t_in, dist)
         cell = jnp.where(first, here, cell)
         by_x = tx <= ty
         t_in = jnp.minimum(tx, ty)
-        col = col + jnp.where(by_x, step_c, 0)
-        row = row + jnp.where(by_x, 0, step_r)
+        idx = idx + jnp.where(by_x, step_c, step_r)
         tx = jnp.where(by_x, tx + dx, tx)
         ty = jnp.where(by_x, ty, ty + dy)
-        return (col, row, tx, ty, t_in, dist, cell), None
+        return (idx, tx, ty, t_in, dist, cell), None
 
     n = cos.shape[0]
-    col = jnp.broadcast_to(col0.astype(jnp.int32), (n,))
-    row = jnp.broadcast_to(row0.astype(jnp.int32), (n,))
+    idx = jnp.broadcast_to(start, (n,))
     dist = jnp.where(start < 0, 0.0, FAR) * jnp.ones((n,), jnp.float32)
-    cell = jnp.broadcast_to(start, (n,))
     t0 = jnp.zeros_like(next_x)  # (of the inputs' type: varying under shard_map)
-    init = (col, row, next_x, next_y, t0, dist, cell)
+    init = (idx, next_x, next_y, t0, dist, idx)
     carry, _ = lax.scan(body, init, None, length=steps)
-    return carry[5], carry[6]
+    return carry[4], carry[5]
 
 
 def _disc_hits(x, y, cos, sin, discs: Obstacles):
@@ -165,33 +158,6 @@ def _cast_one(xy, angles, grid: OccupancyGrid, discs: Obstacles, steps: int) -> 
     )
 
 
-def _make_cast(steps: int):
-    @custom_vmap
-    def run(xy, angles, grid, discs):
-        return _cast_one(xy, angles, grid, discs, steps)
-
-    @run.def_vmap
-    def _run_batched(axis_size, in_batched, *args):
-        # map the per-robot inputs over the batch in groups; the shared ones (a
-        # common map) stay outside the loop
-        leaves, tree = jax.tree.flatten(args)
-        flags = jax.tree.leaves(in_batched)
-        mapped = [a for a, f in zip(leaves, flags, strict=True) if f]
-
-        def one(m):
-            it = iter(m)
-            full = [next(it) if f else a for a, f in zip(leaves, flags, strict=True)]
-            return _cast_one(*jax.tree.unflatten(tree, full), steps)
-
-        out = lax.map(one, mapped, batch_size=min(GROUP, axis_size))
-        return out, jax.tree.map(lambda _: True, out)
-
-    return run
-
-
-_CASTS: dict[int, Any] = {}
-
-
 def cast(xy, angles, grid: OccupancyGrid, discs: Obstacles, steps: int) -> Cast:
     """The first hit of each beam from ``xy`` (one robot).
 
@@ -210,10 +176,7 @@ def cast(xy, angles, grid: OccupancyGrid, discs: Obstacles, steps: int) -> Cast:
         A :class:`Cast`. A start inside an occupied cell, outside the grid or inside
         a disc gives distance 0.
     """
-    run = _CASTS.get(steps)
-    if run is None:
-        run = _CASTS[steps] = _make_cast(steps)
-    return run(xy, angles, grid, discs)
+    return _cast_one(xy, angles, grid, discs, steps)
 
 
 def measure(hits: Cast, params: SensorParams, key=None) -> Reading:

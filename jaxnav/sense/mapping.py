@@ -37,8 +37,8 @@ from __future__ import annotations
 import jax.numpy as jnp
 from jax import lax
 
+from jaxnav.control.clearance import materialize
 from jaxnav.control.costs import abs_angle
-from jaxnav.control.dynamics import wrap_angle
 from jaxnav.maps.occupancy import BORDER, DISC, FREE, OCCUPIED, UNKNOWN
 from jaxnav.sense.lidar import FAR, GRID, NONE, Reading, beam_angles
 from jaxnav.types import ClearanceMap, SensorConfig, SensorParams
@@ -51,6 +51,7 @@ __all__ = [
 ]
 
 _BIG = 1e9  # squared distance [field cells^2] of no occupied cell in reach
+_TWO_PI = 2.0 * jnp.pi
 
 
 def initial_map(world_cells):
@@ -108,7 +109,8 @@ def update(
     dx = jnp.broadcast_to(cx[None, :], (size, size))  # [row, col]
     dy = jnp.broadcast_to(cy[:, None], (size, size))
     dist = jnp.sqrt(dx * dx + dy * dy)
-    bearing = wrap_angle(_atan2(dy, dx) - pose[2])  # [rad] from the heading
+    bearing = _atan2(dy, dx) - pose[2]
+    bearing = bearing - _TWO_PI * jnp.round(bearing / _TWO_PI)  # [rad] from the heading
     n = cfg.beams
     spacing = params.fov / max(n - 1, 1)
     b = jnp.round((bearing + 0.5 * params.fov) / spacing)
@@ -181,6 +183,7 @@ def local_clearance(cells, origin, resolution, xy, cfg: SensorConfig) -> Clearan
     g = jnp.full((inner, side), big)  # pass 1, along the rows
     for i, d2 in enumerate(a2):
         g = jnp.minimum(g, jnp.where(block[i : i + inner, :], d2, big))
+    g = materialize(g)  # once: every entry is read by 2 k + 1 of the second pass
     d2_min = jnp.full((inner, inner), big)  # pass 2, along the columns
     for j, d2 in enumerate(a2):
         d2_min = jnp.minimum(d2_min, g[:, j : j + inner] + d2)

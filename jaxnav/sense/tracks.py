@@ -11,8 +11,8 @@ off it. The rules:
 * **Measurement** (:func:`measure_discs`), from a disc's returns: the nearest
   return's beam points at the disc's centre, which lies one radius beyond it; the
   radius follows from the nearest return's range and the bearings the returns span
-  (the geometry of a circle seen from outside); two Gauss-Newton steps of a
-  least-squares circle fit to all its returns then refine both. A disc seen from
+  (the geometry of a circle seen from outside); a Gauss-Newton step of a
+  least-squares circle fit to all its returns then refines both. A disc seen from
   far away by one beam is a small disc.
 * **Tracking** (:func:`update`): an alpha-beta filter per disc (alpha
   :data:`ALPHA`, beta :data:`BETA`): the first measurement starts the track at rest,
@@ -31,7 +31,6 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jaxnav.control.dynamics import wrap_angle
 from jaxnav.presets import TRACK_ALPHA, TRACK_BETA, TRACK_COAST
 from jaxnav.sense.lidar import Reading, beam_angles
 from jaxnav.types import Obstacles, SensorParams
@@ -51,7 +50,16 @@ Array = Any
 ALPHA, BETA = TRACK_ALPHA, TRACK_BETA  # the filter's position and velocity gains
 COAST = TRACK_COAST  # [s] a track without returns is kept this long
 _NEVER = 1e9  # [s] measurement time of a disc never seen
-_FIT_STEPS = 2  # Gauss-Newton steps of a disc's circle fit
+_TWO_PI = 2.0 * jnp.pi
+
+
+def _wrap(a):
+    """Angles [rad] in (-3 pi, 3 pi) wrapped to [-pi, pi] (rounding, which XLA:CPU
+    vectorises; a float remainder it does not)."""
+    return a - _TWO_PI * jnp.round(a / _TWO_PI)
+
+
+_FIT_STEPS = 1  # Gauss-Newton steps of a disc's circle fit
 _FAR = 1e6  # [m]
 
 
@@ -112,15 +120,15 @@ def measure_discs(pose, reading: Reading, params: SensorParams, slots: int):
     near = jnp.argmin(rng, axis=1)  # the nearest return of each disc
     rho = jnp.take_along_axis(rng, near[:, None], axis=1)[:, 0]
     a0 = ang[near]  # its bearing: toward the centre
-    off = jnp.abs(wrap_angle(ang[None, :] - a0[:, None]))  # [slots, n]
+    off = jnp.abs(_wrap(ang[None, :] - a0[:, None]))  # [slots, n]
     alpha = jnp.max(jnp.where(mine, off, 0.0), axis=1) + 0.5 * spacing
     sin_a = jnp.minimum(jnp.sin(jnp.minimum(alpha, 0.5 * jnp.pi)), 0.95)
     found = jnp.any(mine, axis=1)
     radius = jnp.where(found, rho * sin_a / (1.0 - sin_a), 0.0)
     d = jnp.where(found, rho + radius, 0.0)
     centre = jnp.stack([pose[0] + d * jnp.cos(a0), pose[1] + d * jnp.sin(a0)], axis=1)
-    # refined by a geometric circle fit to every return (Gauss-Newton from there):
-    # the beams' spacing no longer sets the centre's error
+    # refined by a geometric circle fit to every return (a Gauss-Newton step from
+    # there): the beams' spacing no longer sets the centre's error
     px = pose[0] + reading.range * jnp.cos(ang)
     py = pose[1] + reading.range * jnp.sin(ang)
     for _ in range(_FIT_STEPS):
@@ -131,7 +139,7 @@ def measure_discs(pose, reading: Reading, params: SensorParams, slots: int):
 def _whole(reading: Reading, mine, ang, a0, fov):
     """bool[slots]: whether each disc's view is whole (:func:`measure_discs`)."""
     n = reading.range.shape[0]
-    signed = wrap_angle(ang[None, :] - a0[:, None])  # [slots, n]
+    signed = _wrap(ang[None, :] - a0[:, None])  # [slots, n]
     lo = jnp.argmin(jnp.where(mine, signed, _FAR), axis=1)  # the extreme beams
     hi = jnp.argmax(jnp.where(mine, signed, -_FAR), axis=1)
     full = fov >= 2.0 * jnp.pi - 1e-4  # beam n - 1 points where beam 0 does
@@ -151,22 +159,51 @@ def _fit_step(px, py, mine, centre, radius):
     """One Gauss-Newton step of the least-squares circle through each slot's
     returns (``px, py`` f32[n], ``mine`` bool[slots, n]); a slot with fewer than
     three returns, or whose step is degenerate or moves the radius by more than a
-    factor of two, keeps its estimate."""
-    dx = px[None, :] - centre[:, 0:1]
-    dy = py[None, :] - centre[:, 1:2]
+    factor of two, keeps its estimate.
+
+    Each return belongs to one slot at most, so the step needs one pass over the
+    beams (with its slot's centre and radius) and the normal equations' sums per
+    slot are one matrix product with the slots' one-hot masks (XLA:CPU's dot is
+    fast where its minor-axis sums are not)."""
+    w = mine.astype(jnp.float32)  # [slots, n]
+    slot = jnp.argmax(mine, axis=0)  # [n] (any slot where a return is nobody's)
+    cx, cy, r = centre[slot, 0], centre[slot, 1], radius[slot]
+    dx, dy = px - cx, py - cy
     dist = jnp.maximum(jnp.sqrt(dx * dx + dy * dy), 1e-6)
-    ux, uy = dx / dist, dy / dist
-    w = mine.astype(jnp.float32)
-    e = (dist - radius[:, None]) * w
-    jac = jnp.stack([-ux * w, -uy * w, -w], axis=-1)  # [slots, n, 3]
-    a = jnp.einsum("snk,snl->skl", jac, jac) + 1e-9 * jnp.eye(3)[None]
-    b = -jnp.einsum("snk,sn->sk", jac, e)
-    step = jnp.linalg.solve(a, b[..., None])[..., 0]
+    jx, jy = -dx / dist, -dy / dist  # d e / d (cx, cy); d e / d r = -1
+    e = dist - r
+    one = jnp.ones_like(e)
+    q = jnp.stack([jx * jx, jx * jy, -jx, jy * jy, -jy, one, jx * e, jy * e, -e])
+    sxx, sxy, sxr, syy, syr, srr, bx, by, br = q @ w.T  # [slots] each
+    a = (
+        jnp.stack(
+            [
+                jnp.stack([sxx, sxy, sxr], -1),
+                jnp.stack([sxy, syy, syr], -1),
+                jnp.stack([sxr, syr, srr], -1),
+            ],
+            -2,
+        )
+        + 1e-9 * jnp.eye(3)[None]
+    )
+    step = _solve3(a, -jnp.stack([bx, by, br], -1))
     new_c = centre + step[:, :2]
     new_r = radius + step[:, 2]
-    ok = (jnp.sum(w, axis=1) >= 3) & jnp.all(jnp.isfinite(step), axis=1)
+    ok = (srr >= 3) & jnp.all(jnp.isfinite(step), axis=1)
     ok = ok & (new_r > 0.5 * radius) & (new_r < 2.0 * radius)
     return jnp.where(ok[:, None], new_c, centre), jnp.where(ok, new_r, radius)
+
+
+def _solve3(a, b):
+    """``a x = b`` for stacks of 3 x 3 systems (``a`` [..., 3, 3], ``b`` [..., 3]) by
+    Cramer's rule: closed form, no LAPACK call per system."""
+    c0, c1, c2 = a[..., :, 0], a[..., :, 1], a[..., :, 2]
+    det = jnp.sum(c0 * jnp.cross(c1, c2), axis=-1)
+    det = jnp.where(jnp.abs(det) > 1e-30, det, 1e-30)
+    x0 = jnp.sum(b * jnp.cross(c1, c2), axis=-1)
+    x1 = jnp.sum(c0 * jnp.cross(b, c2), axis=-1)
+    x2 = jnp.sum(c0 * jnp.cross(c1, b), axis=-1)
+    return jnp.stack([x0, x1, x2], axis=-1) / det[..., None]
 
 
 def update(tracks: Tracks, idx, found, centre, radius, whole, t) -> Tracks:
