@@ -37,6 +37,7 @@ def when(pred, fn, default, *args):
 
     @custom_vmap
     def gated(pred, default, args):
+        default = _like(pred, default)
         return lax.cond(pred, lambda: fn(*args), lambda: default)
 
     @gated.def_vmap
@@ -60,7 +61,16 @@ def when(pred, fn, default, *args):
                 default,
             )
 
+        default = _like(pred, default)
         out = lax.cond(jnp.any(pred), run, lambda: default)
         return out, jax.tree.map(lambda _: True, out)
 
     return gated(pred, default, args)
+
+
+def _like(pred, default):
+    """``default`` as it is, with the type of what ``pred`` depends on: under
+    ``shard_map`` a constant default is device-invariant while ``fn``'s result
+    varies by device, and ``lax.cond`` needs both branches of one type."""
+    any_pred = jnp.any(pred)
+    return jax.tree.map(lambda d: jnp.where(any_pred, d, d), default)
