@@ -340,7 +340,7 @@ def _one_run(specs, maps, weights, cfg, per_robot_map, chunk, replanner, size):
     carry = _init_flat(specs, maps, cfg, per_robot_map)
     if n_pad:
         carry = _done_from(carry, n)
-    first = np.asarray(loop.trajectory_row(carry))[:, None]
+    first = np.asarray(loop.trajectory_row(carry))[:, None] if cfg.record else None
 
     def advance(c, sp):
         return _advance_flat(c, sp, maps, weights, cfg, chunk, per_robot_map)
@@ -353,12 +353,15 @@ def _one_run(specs, maps, weights, cfg, per_robot_map, chunk, replanner, size):
 
 def _finish(carry, rows, cfg, steps_run, n=None):
     """``(metrics, trajectories, steps_run)`` of a finished carry and its rows (the
-    first ``n`` missions)."""
+    first ``n`` missions; no rows, f32[B, 0, 6], unless ``cfg.record``)."""
+    met = jax.tree.map(lambda a: np.asarray(a)[:n], loop.metrics(carry, cfg))
+    if not cfg.record:
+        width = len(loop.TRAJECTORY_COLUMNS)
+        return met, np.zeros((met.steps.shape[0], 0, width), np.float32), steps_run
     traj = np.concatenate(rows, axis=1)[:n, : cfg.max_steps + 1]
     if traj.shape[1] < cfg.max_steps + 1:  # stopped early: repeat the final rows
         tail = np.repeat(traj[:, -1:], cfg.max_steps + 1 - traj.shape[1], axis=1)
         traj = np.concatenate([traj, tail], axis=1)
-    met = jax.tree.map(lambda a: np.asarray(a)[:n], loop.metrics(carry, cfg))
     return met, traj, steps_run
 
 
@@ -469,7 +472,7 @@ def _sharded_run(specs, maps, weights, cfg, per_robot_map, chunk, replanner, mes
     carry = init(jax.device_put(specs, shard), maps)
     if n_pad:  # the padding missions are done from the start (they never step)
         carry = _done_from(carry, n)
-    first = np.asarray(loop.trajectory_row(carry))[:, None]
+    first = np.asarray(loop.trajectory_row(carry))[:, None] if cfg.record else None
 
     def advance(c, sp):  # a no-op put for arrays already there
         return advance_fn(*jax.device_put((c, sp), shard), maps, weights)

@@ -92,12 +92,15 @@ class ClearanceMap(NamedTuple):
 
     ``field[row, col]`` is the clearance [m] at the centre of cell (row, col), whose
     world position is ``origin + (col + 0.5, row + 0.5) * resolution``; lookups are
-    bilinear between centres; outside the map counts as blocked.
+    bilinear between centres; outside the map counts as blocked. ``corners`` holds
+    the four corners of every cell of centres, when computed once for many lookups
+    (:func:`jaxnav.control.clearance.prepare`); ``None``: each lookup forms them.
     """
 
     field: Array  # [rows, cols] float32 [m]
     origin: Array  # [2] [m]
     resolution: Array  # [] [m/cell]
+    corners: Array | None = None  # [(rows - 1) (cols - 1), 4] float32 [m]
 
 
 class OccupancyGrid(NamedTuple):

@@ -14,7 +14,7 @@ from jax import lax
 
 from jaxnav.types import ClearanceMap
 
-__all__ = ["lookup_clearance", "bilinear", "materialize"]
+__all__ = ["lookup_clearance", "bilinear", "prepare", "materialize"]
 
 # float32 n in [0, 2**23) -> uint32 n exactly: bits(n + 2**23) - bits(2**23)
 _MAGIC = np.float32(2.0**23)
@@ -63,10 +63,9 @@ def bilinear(cmap: ClearanceMap, x, y, uv=None):
     r0 = jnp.where(r0 < rows - 2.0, r0, rows - 2.0)
     fu = u - c0
     fs = s - r0
-    # one gather of the four corners per point: [cells, 4] table built once per call
-    corners = jnp.stack(
-        [field[:-1, :-1], field[:-1, 1:], field[1:, :-1], field[1:, 1:]], axis=-1
-    ).reshape(-1, 4)
+    # one gather of the four corners per point: a [cells, 4] table, built once per
+    # call unless the map was prepared (prepare)
+    corners = _corners(field) if cmap.corners is None else cmap.corners
     flat = r0 * (cols - 1) + c0  # exact integer in float32
     if corners.shape[0] < _MAGIC_LIMIT and flat.dtype == jnp.float32:
         idx = lax.bitcast_convert_type(flat + _MAGIC, jnp.uint32) - _MAGIC_BITS
@@ -76,6 +75,23 @@ def bilinear(cmap: ClearanceMap, x, y, uv=None):
     top = q[..., 0] + fu * (q[..., 1] - q[..., 0])
     bottom = q[..., 2] + fu * (q[..., 3] - q[..., 2])
     return top + fs * (bottom - top)
+
+
+def _corners(field):
+    """f32[(rows - 1) (cols - 1), 4]: the corner values of each cell of centres."""
+    return jnp.stack(
+        [field[:-1, :-1], field[:-1, 1:], field[1:, :-1], field[1:, 1:]], axis=-1
+    ).reshape(-1, 4)
+
+
+def prepare(cmap: ClearanceMap) -> ClearanceMap:
+    """``cmap`` with its corner table (:class:`~jaxnav.types.ClearanceMap`'s
+    ``corners``) formed once, for the many lookups of a loop: every lookup reads the
+    same values, so it gives what it gave, without forming the table again (XLA
+    does not hoist a table four times the field's size out of a loop)."""
+    if cmap.corners is not None:
+        return cmap
+    return cmap._replace(corners=materialize(_corners(cmap.field)))
 
 
 def materialize(a):

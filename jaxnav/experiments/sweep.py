@@ -392,6 +392,7 @@ def run_chunk(rows, specs, cmaps, shape, cfg, chunk: int, cases, options, mesh=N
         cfg,
     )
     sensed = cfg.sensor is not None
+    cfg = replace(cfg, record=False)  # a sweep keeps the metrics, not the trajectories
     met, _, _ = simulate_list(
         [specs[r["spec"]] for r in pad],
         [cmaps[r["case_index"]] for r in pad],

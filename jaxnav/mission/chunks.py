@@ -67,7 +67,8 @@ def chunk_steps(
         carry, part = advance(carry, specs)
         steps_run += chunk
         yield  # the call runs; other runs dispatch theirs or replan meanwhile
-        rows.append(np.asarray(part))
+        if part is not None:  # (a run that records no trajectory rows)
+            rows.append(np.asarray(part))
         if bool(np.all(np.asarray(carry.done))):
             break
         if replanner is not None and bool(np.any(np.asarray(carry.replan))):

@@ -48,7 +48,7 @@ import jax
 import jax.numpy as jnp
 
 from jaxnav.control import dwa, dynamics
-from jaxnav.control.clearance import lookup_clearance
+from jaxnav.control.clearance import lookup_clearance, prepare
 from jaxnav.gate import when
 from jaxnav.mission import aids as help_
 from jaxnav.mission.aids import BACKUP, DRIVE, EVADE, ROTATE, WAIT
@@ -393,8 +393,10 @@ def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg, world
             cfg.dwa.max_obstacles,
         )
     else:
-        view = mapping.local_clearance(
-            c.known, world.origin, world.resolution, pos, cfg.sensor
+        view = prepare(
+            mapping.local_clearance(
+                c.known, world.origin, world.resolution, pos, cfg.sensor
+            )
         )
         seen, track_gap = tracking.obstacles(c.tracks, t, pos, cfg.dwa.max_obstacles)
         visible_all = track_gap < _FAR
@@ -545,7 +547,7 @@ def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg, world
                                world, xy_next, on, cfg, ~c.done)  # fmt: skip
         stepped = stepped._replace(known=known, tracks=tracks)
     out = jax.tree.map(lambda a, b: jnp.where(c.done, a, b), c, stepped)
-    return out, trajectory_row(out)
+    return out, (trajectory_row(out) if cfg.record else None)
 
 
 def trajectory_row(c: MissionCarry):
@@ -614,8 +616,10 @@ def advance(
     Returns:
         ``(carry, rows)``: the new carry and f32[n_steps, 6] trajectory rows
         (:data:`TRAJECTORY_COLUMNS`) after each step (repeating the final state
-        once done).
+        once done); ``rows`` is ``None`` unless ``cfg.record``.
     """
+
+    cmap = prepare(cmap)  # the corner table once, not at every lookup of every step
 
     def body(c, _):
         return _step(c, spec, cmap, weights, cfg, world)
@@ -659,6 +663,8 @@ def mission(spec: MissionSpec, cmap: ClearanceMap, weights: Weights, cfg, world=
     """
     c0 = init_carry(spec, cmap, cfg, world)
     c, rows = advance(c0, spec, cmap, weights, cfg, cfg.max_steps, world)
+    if rows is None:  # cfg.record off
+        return metrics(c, cfg), None
     return metrics(c, cfg), jnp.concatenate([trajectory_row(c0)[None], rows], axis=0)
 
 

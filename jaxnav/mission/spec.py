@@ -109,6 +109,8 @@ class MissionConfig:
         sensor: ``None``: the robot is given the map (``[planner] map =
             "known"``); else the shapes of its lidar and its own map (``"sensed"``,
             :mod:`jaxnav.sense`; :func:`sensor_config`).
+        record: keep each step's trajectory row (figures, ``simulate``); a sweep,
+            which keeps only the metrics, runs without them.
     """
 
     dwa: DWAConfig = field(default_factory=paper_config)
@@ -120,6 +122,7 @@ class MissionConfig:
     max_discs: int = 4
     straight_through: bool = False
     sensor: SensorConfig | None = None
+    record: bool = True
 
     def __post_init__(self):
         if (

@@ -17,7 +17,9 @@ saves, over the whole step's time:
   :func:`~jaxnav.mission.aids.wait_needed`, :func:`~jaxnav.mission.aids.
   flee_command`, :func:`~jaxnav.mission.aids.recovery_command`);
 * ``replanning requests``: :func:`~jaxnav.mission.aids.blocked_ahead`;
-* ``outputs``: the per-step trajectory row.
+* ``outputs``: the per-step trajectory row;
+* ``corner tables``: forming the clearance map's corner table
+  (:func:`jaxnav.control.clearance.prepare`, once per call).
 
 The rest (events, metrics, the carry's update) is what no ablation removes. The
 bare DWA step at the same batch is measured in the same run, as is each variant's
@@ -43,7 +45,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxnav import batch, presets
-from jaxnav.control import dwa
+from jaxnav.control import clearance, dwa
 from jaxnav.maps.clearance import make_clearance_map
 from jaxnav.mission import aids as help_
 from jaxnav.mission import loop
@@ -56,6 +58,7 @@ from mission import _map, make_specs  # noqa: E402  (the bench's own missions)
 
 ROBOT = presets.paper_robot()
 PHASES = (
+    "corner tables",
     "DWA",
     "discs",
     "guidance",
@@ -64,6 +67,11 @@ PHASES = (
     "replanning requests",
     "outputs",
 )
+
+
+def _prepared_elsewhere(cmap):
+    """The map as if its corner table cost nothing: formed outside the timed call."""
+    return cmap._replace(corners=_variant.corners)
 
 
 def _fake_select(state, target, obstacles, cmap, weights, robot, cfg):
@@ -120,6 +128,7 @@ def _without(phase: str):
             ),
         ],
         "replanning requests": [(help_, "blocked_ahead", lambda *a: jnp.bool_(False))],
+        "corner tables": [(loop, "prepare", _prepared_elsewhere)],
         "outputs": [
             (
                 loop,
@@ -193,6 +202,7 @@ def main():
             lambda a, b=b: jnp.full((b,), a), presets.paper_weights()
         )
         _variant.args = (carry, specs, cmap, weights)
+        _variant.corners = jax.jit(clearance.prepare)(cmap).corners
         whole = _variant(None, cfg, steps)
         t_whole = _best(whole, _variant.args, args.repeats)
         row = {
