@@ -1,19 +1,32 @@
 """Work that only matters where its condition holds, written for one robot and
-skipped by a batch in which it holds for no robot (JAX).
+done by a batch only for the robots where it holds (JAX).
 
 :func:`when` is ``fn(*args) if pred else default`` for one robot: a
 ``lax.cond``. Under ``vmap`` (:mod:`jaxnav.batch`) a ``lax.cond`` on a per-robot
-predicate becomes a select that computes ``fn`` for every robot, every step; the
-batching rule here instead runs the vmapped ``fn`` only when the predicate holds
-for some robot of the batch (``lax.cond`` on ``any``), and keeps ``default`` for
-the robots where it does not. The results are those of the select, robot by robot,
-up to float rounding (XLA compiles the branch on its own).
+predicate becomes a select that computes ``fn`` for every robot, every step. The
+batching rule here instead
+
+* skips ``fn`` on a step where the predicate holds for no robot of the batch;
+* with ``share``, where it holds for at most ``ceil(share B)`` of the ``B`` robots,
+  gathers those robots' arguments, runs the vmapped ``fn`` on them alone and
+  scatters the results back (work that one robot in a few needs, such as an
+  evasion search, then costs a few robots' worth, not the batch's);
+* else runs the vmapped ``fn`` on the whole batch;
+
+and keeps ``default`` for the robots where the predicate does not hold. Each robot
+gets what the select gives it: ``fn`` is the same per-robot computation however
+many robots a branch runs (XLA compiles each branch on its own, so a result may
+differ in its last bit where XLA vectorizes a function differently; the mission
+tables are checked to be identical, tests/test_regression.py).
 Used for the sensed loop's scan, which a lidar slower than the control loop skips
-on most steps. Not for what is differentiated (``jax.custom_batching.custom_vmap``
-has no reverse-mode rule).
+on most steps, and for the loop's aids that only some robots need on a step. Not
+for what is differentiated (``jax.custom_batching.custom_vmap`` has no
+reverse-mode rule).
 """
 
 from __future__ import annotations
+
+import math
 
 import jax
 import jax.numpy as jnp
@@ -23,7 +36,7 @@ from jax.custom_batching import custom_vmap
 __all__ = ["when"]
 
 
-def when(pred, fn, default, *args):
+def when(pred, fn, default, *args, share: float | None = None):
     """``fn(*args)`` where ``pred`` holds, else ``default`` (same structure).
 
     Args:
@@ -33,7 +46,12 @@ def when(pred, fn, default, *args):
             closed over would have no batch axis in the batched rule).
         default: what to return otherwise (a pytree like ``fn``'s result).
         args: ``fn``'s arguments (pytrees of arrays).
+        share: in (0, 1]: a batch in which ``pred`` holds for at most this share
+            of its robots computes ``fn`` for those robots only (static; ``None``:
+            all robots or none).
     """
+    if share is not None and not 0.0 < share <= 1.0:
+        raise ValueError(f"when: share must lie in (0, 1], got {share!r}")
 
     @custom_vmap
     def gated(pred, default, args):
@@ -49,20 +67,44 @@ def when(pred, fn, default, *args):
             default,
             d_b,
         )
-        axes = jax.tree.map(lambda b: 0 if b else None, a_b)
+        axes = tuple(jax.tree.map(lambda b: 0 if b else None, a_b))
 
-        def run():
-            out = jax.vmap(lambda *a: fn(*a), in_axes=tuple(axes))(*args)
+        def keep(out, default, hold):
             return jax.tree.map(
-                lambda o, d: jnp.where(
-                    pred.reshape((axis_size,) + (1,) * (o.ndim - 1)), o, d
-                ),
+                lambda o, d: jnp.where(hold.reshape(hold.shape + (1,) * (o.ndim - 1)),
+                                       o, d),  # fmt: skip
                 out,
                 default,
             )
 
+        def everyone():
+            return keep(jax.vmap(fn, in_axes=axes)(*args), default, pred)
+
         default = _like(pred, default)
-        out = lax.cond(jnp.any(pred), run, lambda: default)
+        n = jnp.sum(pred.astype(jnp.int32))
+        k = axis_size if share is None else max(1, math.ceil(share * axis_size))
+        if k >= axis_size:
+            out = lax.cond(n > 0, everyone, lambda: default)
+            return out, jax.tree.map(lambda _: True, out)
+
+        def few():
+            # the first k robots where pred holds; the rest of the k slots point
+            # past the batch (gathered clipped, dropped when scattered)
+            (idx,) = jnp.nonzero(pred, size=k, fill_value=axis_size)
+            sub = jax.tree.map(
+                lambda a, b: jnp.take(a, idx, axis=0, mode="clip") if b else a,
+                args,
+                a_b,
+            )
+            out = jax.vmap(fn, in_axes=axes)(*sub)
+            return jax.tree.map(
+                lambda d, o: d.at[idx].set(o.astype(d.dtype), mode="drop"),
+                default,
+                out,
+            )
+
+        branch = jnp.where(n == 0, 0, jnp.where(n <= k, 1, 2))
+        out = lax.switch(branch, [lambda: default, few, everyone])
         return out, jax.tree.map(lambda _: True, out)
 
     return gated(pred, default, args)

@@ -62,3 +62,49 @@ def test_a_batch_where_no_robot_needs_it_skips_the_work():
     out = run(jnp.array([False, True, False, False, False]), xs)
     jax.block_until_ready(out)
     assert len(calls) == 1 and list(np.asarray(out)) == [0, 2, 0, 0, 0]
+
+
+def _lanes_computed(pred, share):
+    """How many robots' worth of ``fn`` a batch computes (the sizes a debug
+    callback sees), checking its results against the select's."""
+    calls = []
+
+    def counted(x, y):
+        jax.debug.callback(lambda v: calls.append(np.size(v)), x)
+        return _fn(x, y)
+
+    xs = jnp.linspace(-1.0, 1.0, pred.shape[0])
+    ys = jnp.linspace(2.0, 3.0, pred.shape[0])
+
+    def one(p, x, y):
+        return when(p, counted, _default(x), x, y, share=share)
+
+    out = jax.block_until_ready(jax.jit(jax.vmap(one))(pred, xs, ys))
+    ref = jax.vmap(
+        lambda p, x, y: jax.tree.map(
+            lambda a, b: jnp.where(p, a, b), _fn(x, y), _default(x)
+        )
+    )(pred, xs, ys)
+    jax.tree.map(lambda a, b: np.testing.assert_allclose(a, b, atol=1e-6), out, ref)
+    return sum(calls)
+
+
+def test_a_batch_with_few_robots_in_need_computes_only_theirs():
+    b = 16  # share 0.25: up to 4 robots are gathered
+    few = np.zeros(b, bool)
+    few[[3, 11, 15]] = True
+    assert _lanes_computed(jnp.asarray(few), 0.25) == 4  # 3 robots, 4 slots
+    assert _lanes_computed(jnp.asarray(few), None) == b
+    many = np.zeros(b, bool)
+    many[::2] = True  # 8 > 4: the whole batch
+    assert _lanes_computed(jnp.asarray(many), 0.25) == b
+    assert _lanes_computed(jnp.zeros(b, bool), 0.25) == 0
+    every = jnp.ones(b, bool)
+    assert _lanes_computed(every, 0.25) == b
+
+
+def test_share_outside_zero_one_is_refused():
+    import pytest
+
+    with pytest.raises(ValueError, match="share"):
+        when(jnp.bool_(True), _fn, _default(jnp.float32(0)), 1.0, 2.0, share=0.0)

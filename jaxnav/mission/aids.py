@@ -38,6 +38,8 @@ __all__ = [
     "MODES",
     "segment_clear",
     "route_target",
+    "route_index",
+    "look_ahead",
     "threats",
     "wait_needed",
     "flee_command",
@@ -90,16 +92,29 @@ def route_target(pos, idx, route: Route, cmap, need, xy, radius, on, lookahead):
         lookahead: [m] arc length ahead of the robot's route point.
 
     Returns:
-        ``(idx, target, seen)``: the new index (nearest of the next :data:`N_AHEAD`
-        points), the farthest point within ``lookahead`` in clear sight and at
-        least 0.25 m away (the point ``lookahead`` ahead if none is), and whether
-        one is.
+        ``(idx, target, seen)``: the new index (:func:`route_index`), the farthest
+        point within ``lookahead`` in clear sight and at least 0.25 m away (the
+        point ``lookahead`` ahead if none is), and whether one is
+        (:func:`look_ahead`).
     """
-    last = route.n_valid - 1
-    j = jnp.minimum(idx + jnp.arange(N_AHEAD), last)
+    idx = route_index(pos, idx, route)
+    target, seen = look_ahead(pos, idx, route, cmap, need, xy, radius, on, lookahead)
+    return idx, target, seen
+
+
+def route_index(pos, idx, route: Route):
+    """int32: the route point nearest ``pos`` [m] among the :data:`N_AHEAD` from
+    ``idx`` on (the index never decreases)."""
+    j = jnp.minimum(idx + jnp.arange(N_AHEAD), route.n_valid - 1)
     d2 = jnp.sum((route.xy[j] - pos[None]) ** 2, axis=1)
-    idx = j[jnp.argmin(d2)]
-    j = jnp.minimum(idx + jnp.arange(N_AHEAD), last)
+    return j[jnp.argmin(d2)].astype(jnp.int32)  # int32 also under x64
+
+
+def look_ahead(pos, idx, route: Route, cmap, need, xy, radius, on, lookahead):
+    """``(target, seen)``: the look-ahead point of :func:`route_target` from the
+    route index ``idx`` (the line-of-sight tests of :data:`N_AHEAD` segments, the
+    costly part of guidance, which a loop does only where it steers by the route)."""
+    j = jnp.minimum(idx + jnp.arange(N_AHEAD), route.n_valid - 1)
     pts = route.xy[j]
     within = route.s[j] - route.s[idx] <= lookahead
     here = lookup_clearance(cmap, pos)
@@ -109,8 +124,7 @@ def route_target(pos, idx, route: Route, cmap, need, xy, radius, on, lookahead):
     ok = within & clear & away
     k = jnp.where(ok, jnp.arange(N_AHEAD), -1).max()  # the farthest ok point
     blind = jnp.where(within, jnp.arange(N_AHEAD), 0).max()  # lookahead ahead
-    target = pts[jnp.where(k >= 0, k, blind)]
-    return idx.astype(jnp.int32), target, k >= 0  # int32 also under x64
+    return pts[jnp.where(k >= 0, k, blind)], k >= 0
 
 
 def _closest_approach(pos, xy, vel):

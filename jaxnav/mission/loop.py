@@ -95,6 +95,10 @@ _LOS_SAMPLES = 16  # clearance lookups of the key-node skip test
 # this long (what it sees changes every scan; a route that stays blocked is asked
 # about once a second, as a 1 Hz global planner would)
 SENSED_REPLAN_GAP = 1.0
+# an aid that at most this share of a batch's robots needs on a step (an evasion,
+# the route's line-of-sight search, a failure class) is computed for those robots
+# alone (gathered); more, and for the whole batch
+_GATHER_SHARE = 0.125
 
 
 class MissionCarry(NamedTuple):
@@ -317,6 +321,18 @@ def _look(known, tracks, pose, steps, t, spec: MissionSpec, world, xy, on, cfg):
     return known, tracks
 
 
+def _only(cfg: MissionConfig, pred, fn, default, *args):
+    """``fn(*args)`` where ``pred`` holds; elsewhere ``default``, or whatever
+    ``fn`` gives (the caller reads the result only where ``pred`` holds). A hard
+    batch computes ``fn`` only for the robots that need it (:func:`jaxnav.gate.when`,
+    gathering them when they are at most :data:`_GATHER_SHARE` of the batch); a
+    soft (differentiated) loop computes it everywhere, as ``when`` has no reverse
+    rule."""
+    if cfg.soft:
+        return fn(*args)
+    return when(pred, fn, default, *args, share=_GATHER_SHARE)
+
+
 def _nearest(seen: Obstacles, gap, k: int) -> Obstacles:
     """The ``k`` visible discs nearest the robot by ``gap`` (all of them when there
     are at most ``k`` slots): only they enter the DWA's rollout and the aids, so a
@@ -409,10 +425,16 @@ def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg, world
         view, pos, key_xy, sight, seen.xy, seen.radius, visible
     )
     reach = aids.lookahead + jnp.abs(c.state.vel[0]) * aids.lookahead_time
-    route_idx, look_xy, _ = help_.route_target(
-        pos, c.route_idx, spec.route, view, sight, seen.xy, seen.radius, visible, reach
-    )
+    route_idx = help_.route_index(pos, c.route_idx, spec.route)
     use_look = (aids.guidance == 2) | ((aids.guidance == 1) & ~key_clear)
+
+    def look(pos, route_idx, route, view, sight, xy, radius, visible, reach):
+        return help_.look_ahead(
+            pos, route_idx, route, view, sight, xy, radius, visible, reach
+        )[0]
+
+    look_xy = _only(cfg, use_look, look, key_xy, pos, route_idx, spec.route, view,
+                    sight, seen.xy, seen.radius, visible, reach)  # fmt: skip
     target = jnp.where(use_look, look_xy, key_xy)
     threat = help_.threats(pos, seen.xy, vel_now, seen.radius, visible, need)
     evading = aids.evade & jnp.any(threat)
@@ -439,6 +461,9 @@ def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg, world
     # reads its field as truncated
     cap = None if cfg.sensor is None else cfg.sensor.cap
     flee_from = threat if cfg.sensor is None else visible
+
+    # computed for every robot: gated on ``mode == EVADE``, XLA fuses the search
+    # differently and one mission of the recorded table moves by an ulp
     flee = help_.flee_command(
         c.state, info, view, seen.xy, vel_now, seen.radius, flee_from, cap
     )
@@ -493,19 +518,9 @@ def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg, world
     reversal = (turning & was_turning & flipped).astype(jnp.int32)
     step_length = jnp.sqrt(jnp.sum((new_pos - pos) ** 2))
     win_reversals = jnp.where(progressed, 0, c.win_reversals + reversal)
-    failure = _classify(
-        reason,
-        static_gap,
-        dyn_gap,
-        robot,
-        win_reversals,
-        new_pos,
-        route_idx,
-        spec.route,
-        seen,
-        visible,
-        need,
-    )
+    failure = _only(cfg, reason != RUNNING, _classify, jnp.int32(F_NONE), reason,
+                    static_gap, dyn_gap, robot, win_reversals, new_pos, route_idx,
+                    spec.route, seen, visible, need)  # fmt: skip
     dtheta = jnp.abs(dynamics.wrap_angle(new.pose[2] - c.state.pose[2]))
     stepped = MissionCarry(
         state=new,

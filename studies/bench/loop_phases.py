@@ -11,7 +11,7 @@ saves, over the whole step's time:
 * ``discs``: activation, the nearest-disc gather and the constant-velocity
   prediction;
 * ``guidance``: the key node's line of sight, the route look-ahead
-  (:func:`jaxnav.mission.aids.route_target`) and key-node switching;
+  (:func:`jaxnav.mission.aids.look_ahead`) and key-node switching;
 * ``failure classes``: :func:`jaxnav.mission.loop._classify`;
 * ``modes``: rotate, wait, evade and back up (:func:`~jaxnav.mission.aids.threats`,
   :func:`~jaxnav.mission.aids.wait_needed`, :func:`~jaxnav.mission.aids.
@@ -102,6 +102,10 @@ def _fake_route_target(pos, idx, route, *args):
     return idx, route.xy[idx], jnp.bool_(True)
 
 
+def _fake_look_ahead(pos, idx, route, *args):
+    return route.xy[idx], jnp.bool_(True)
+
+
 @contextlib.contextmanager
 def _without(phase: str):
     """Replace ``phase``'s functions by stand-ins while a variant is traced."""
@@ -113,6 +117,7 @@ def _without(phase: str):
         ],
         "guidance": [
             (help_, "route_target", _fake_route_target),
+            (help_, "look_ahead", _fake_look_ahead),
             (help_, "segment_clear", lambda *a: jnp.bool_(True)),
             (loop, "_switch", lambda pos, idx, *a: idx),
         ],

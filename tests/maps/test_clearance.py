@@ -20,7 +20,9 @@ def test_clearance_map_is_numpy_float32_with_a_blocked_ring():
     occ = np.zeros((4, 6), bool)
     occ[1, 2] = True
     cmap = make_clearance_map(make_grid(occ, resolution=0.5), max_cell=0.5)
-    assert all(isinstance(leaf, np.ndarray | np.float32) for leaf in cmap)
+    leaves = (cmap.field, cmap.origin, cmap.resolution)
+    assert all(isinstance(leaf, np.ndarray | np.float32) for leaf in leaves)
+    assert cmap.corners is None  # formed by clearance.prepare, for a loop
     assert cmap.field.dtype == np.float32 and cmap.field.shape == (6, 8)
     np.testing.assert_array_equal(cmap.origin, np.float32([-0.5, -0.5]))
     inner = cmap.field[1:-1, 1:-1]
