@@ -85,6 +85,7 @@ __all__ = [
     "padded_size",
     "CPU_BLOCK",
     "block_size",
+    "idle_lane_share",
     "sweep_block",
     "Scan",
     "scans",
@@ -391,6 +392,31 @@ def block_size(n: int, block: int) -> int:
     """Missions per device per call of a blocked run of ``n`` missions: ``block``,
     or ``n`` when fewer, and at least two. It does not depend on the device count."""
     return max(_MIN_PER_DEVICE, min(block, n))
+
+
+def idle_lane_share(steps, block: int, chunk: int, n_devices: int = 1) -> float:
+    """The share of the lane-steps a blocked run (:func:`simulate_flat` with
+    ``block``) computes for missions already done (or for padding).
+
+    Each call of ``block_size x n_devices`` consecutive missions runs in chunks of
+    ``chunk`` steps until its last mission is done; every lane computes every
+    step of every chunk.
+
+    Args:
+        steps: int[B], each mission's steps until it was done, in the batch's order
+            (:class:`~jaxnav.mission.loop.MissionMetrics` ``steps``).
+        block, chunk, n_devices: as the run was given them.
+
+    Returns:
+        ``1 - sum(steps) / lane_steps``, in [0, 1).
+    """
+    steps = np.asarray(steps, np.int64)
+    per_call = block_size(steps.size, block) * n_devices
+    lanes = 0
+    for lo in range(0, steps.size, per_call):
+        longest = int(steps[lo : lo + per_call].max())
+        lanes += per_call * max(-(-longest // chunk), 1) * chunk
+    return 1.0 - float(steps.sum()) / lanes if lanes else 0.0
 
 
 def sweep_block() -> int | None:

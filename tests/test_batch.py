@@ -117,6 +117,7 @@ def test_new_weight_and_limit_values_compile_nothing():
     assert len(compiles) == 1
 
 
+@pytest.mark.slow  # ~40 s; the sweep's rows equal single missions in test_sweep.py
 def test_batched_missions_equal_single_runs():
     scenarios = [
         room_scenario([ROOM_POPUP]),
@@ -184,6 +185,7 @@ def _three_room_missions():
     return specs, cmaps, [s.weight_params() for s in scenarios], cfg
 
 
+@pytest.mark.slow  # ~40 s; the sweep's rows equal single missions in test_sweep.py
 def test_a_sharded_batch_equals_the_unsharded_one_and_padding_changes_no_row():
     specs, cmaps, ws, cfg = _three_room_missions()
     mesh = batch.local_mesh()  # this process's one CPU device (conftest)
@@ -218,3 +220,21 @@ def test_blocked_runs_give_the_same_rows_with_and_without_a_mesh():
     np.testing.assert_array_equal(runs[0][1], runs[1][1])
     np.testing.assert_allclose(plain[1], runs[0][1], rtol=1e-5, atol=1e-5)
     assert runs[0][1].shape == (3, 101, 6)
+
+
+def test_the_idle_lane_share_counts_the_lane_steps_a_blocked_run_computes(
+    monkeypatch,
+):
+    specs, cmaps, ws, cfg = _three_room_missions()
+    advance, lane_steps = batch._advance_flat, []
+
+    def counted(c, sp, maps, weights, cfg, chunk, per_robot_map):
+        lane_steps.append(np.shape(c.steps)[0] * chunk)
+        return advance(c, sp, maps, weights, cfg, chunk, per_robot_map)
+
+    monkeypatch.setattr(batch, "_advance_flat", counted)
+    met, _, _ = batch.simulate_list(specs, cmaps, ws, cfg, chunk=50, block=2)
+    done = int(np.sum(met.steps))
+    assert 0 < done < sum(lane_steps)
+    share = batch.idle_lane_share(met.steps, block=2, chunk=50)
+    assert share == pytest.approx(1 - done / sum(lane_steps))

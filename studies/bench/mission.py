@@ -12,7 +12,10 @@ full DWA step, motion and event checks. Rows, all in the same run:
 * ``aids``: every planning aid on (``jaxnav.mission.planner.Planner()``: route
   guidance, recovery, configuration-space plans), in chunks, replanned on the host
   between them when a mission asks;
-* the bare DWA step at the same batch (``jaxnav.batch.select_controls_flat``).
+* the bare DWA step at the same batch (``jaxnav.batch.select_controls_flat``),
+
+and the share of the aids row's lane-steps spent on missions that had already
+arrived (``idle_lane_share``, :func:`jaxnav.batch.idle_lane_share`).
 
 Usage: python studies/bench/mission.py [--quick] [--json FILE]
 """
@@ -124,6 +127,7 @@ def main():
             replanner = Replanner.for_batch([grid] * b, [opts] * b, cfg)
             met = batch.simulate_flat(s, cmap, w, cfg, chunk=50, replanner=replanner)
             run_aids.replans = int(np.sum(met[0].n_replans))
+            run_aids.idle = batch.idle_lane_share(met[0].steps, block=b, chunk=50)
             return met[0]
 
         secs = _time(run_missions, repeats)
@@ -166,17 +170,21 @@ def main():
                 "chunked_robot_steps_per_s": b * steps / chunked,
                 "aids_robot_steps_per_s": b * steps / aided_secs,
                 "aids_replans": run_aids.replans,
+                # lane-steps of missions already done (arrived), of the aids row
+                "idle_lane_share": run_aids.idle,
                 "dwa_robot_steps_per_s": b * n_dwa / dwa_secs,
             }
         )
         r = rows[-1]
-        ratio = r["aids_robot_steps_per_s"] / r["chunked_robot_steps_per_s"]
+        dwa = r["dwa_robot_steps_per_s"]
         print(
             f"B={b:5d}  steps={steps}  paper {r['robot_steps_per_s']:8.0f}  "
             f"paper, chunked {r['chunked_robot_steps_per_s']:8.0f}  aids "
-            f"{r['aids_robot_steps_per_s']:8.0f} ({r['aids_replans']} replans)  "
-            f"robot-steps/s; aids / paper (chunked) {ratio:.2f}; bare DWA step "
-            f"{r['dwa_robot_steps_per_s']:8.0f}"
+            f"{r['aids_robot_steps_per_s']:8.0f} ({r['aids_replans']} replans, idle "
+            f"lanes {r['idle_lane_share']:.3f})  robot-steps/s; bare DWA step "
+            f"{dwa:8.0f}; of it: paper (chunked) "
+            f"{r['chunked_robot_steps_per_s'] / dwa:.2f}, aids "
+            f"{r['aids_robot_steps_per_s'] / dwa:.2f}"
         )
     out = {
         "rows": rows,

@@ -11,7 +11,9 @@ Rows, all in the same run (2-core CPU figures: docs/benchmarks.md):
   replanned on the host): the robot given the map (``known``), and sensed with the
   default sensor (720 beams, a scan every step) and with 180 / 360 beams and 5 Hz;
   robot-steps/s counts each mission's own steps (``sum(steps) / wall``), and the
-  ratio to the known-map row is the sensing issue's target (>= 0.30).
+  ratio to the known-map row is the sensing issue's target (>= 0.30); each row also
+  gives the share of its lane-steps spent on missions already done
+  (:func:`jaxnav.batch.idle_lane_share`).
 
 Each timing is the fastest of ``--repeats`` calls after one that compiles.
 
@@ -217,6 +219,9 @@ def _missions(grids, mode: str, beams: int, rate: float | None, repeats: int):
         "robot_steps_per_s": steps / secs,
         "success": float(np.mean(met.success)),
         "replans": int(np.sum(met.n_replans)),
+        "idle_lane_share": batch.idle_lane_share(
+            met.steps, batch.CPU_BLOCK, SENSED_CHUNK if sensed else 100
+        ),
     }
 
 
@@ -266,7 +271,7 @@ def main():
             print(
                 f"missions  {what:28s} {r['robot_steps_per_s']:10.0f} robot-steps/s "
                 f"({r['vs_known']:.2f} of known; success {r['success']:.3f}, "
-                f"{r['replans']} replans)"
+                f"{r['replans']} replans, idle lanes {r['idle_lane_share']:.3f})"
             )
     out = {
         "rows": rows,
