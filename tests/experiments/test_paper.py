@@ -81,6 +81,7 @@ def test_reproduce_quick_writes_all_files(quick_run):
     assert not figs["fig8_traditional"]["success"]
 
 
+@pytest.mark.slow  # a second reproduce run (~25 s)
 def test_reproduce_resumes_finished_stages_and_recomputes_a_lost_one(
     quick_run, monkeypatch
 ):

@@ -87,6 +87,7 @@ def test_a_robot_facing_a_wall_rotates_in_place_toward_the_route():
     assert int(literal.metrics.n_rotate) == 0
 
 
+@pytest.mark.slow  # ~25 s; test_sensed.py: a replanned sweep's rows = single runs
 def test_batched_missions_equal_single_missions_with_replanning_on(detour):
     sc, single = detour
     scenarios = [

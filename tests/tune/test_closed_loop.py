@@ -51,6 +51,7 @@ def test_gradient_matches_central_finite_differences_in_float64(group64):
             np.testing.assert_allclose(grad @ d, fd, rtol=1e-3, atol=1e-6)
 
 
+@pytest.mark.slow  # compiles the soft loop and its gradient (~50 s)
 def test_gradient_is_finite_when_no_sample_is_admissible():
     # 0.35 m from the wall (inside radius + safety) at the DWA's horizon reading
     # and without the escape buffer: no sample is admissible, the DWA brakes
@@ -66,7 +67,9 @@ def test_gradient_is_finite_when_no_sample_is_admissible():
     assert np.all(np.isfinite(res.loss))
 
 
-@pytest.mark.parametrize("temperature", [1e-6, 1e6])
+@pytest.mark.parametrize(
+    "temperature", [pytest.param(1e-6, marks=pytest.mark.slow), 1e6]  # 1e-6: ~50 s
+)
 def test_gradient_is_finite_at_the_temperature_limits(temperature):
     g = room_group()
     res = loop_loss(
@@ -100,6 +103,7 @@ def _jit_and_eager(grad: bool):
     return jitted, eager
 
 
+@pytest.mark.slow  # compiles the soft loop and its gradient (~50 s)
 def test_jit_gives_the_same_loss_as_eager():
     _jit_and_eager(grad=False)
 
@@ -191,6 +195,7 @@ def test_straight_through_commands_the_argmax_with_the_soft_gradient(room):
         np.testing.assert_allclose(jac, fd, rtol=1e-4, atol=1e-7)
 
 
+@pytest.mark.slow  # compiles the soft loop and its gradient (~50 s)
 def test_the_straight_through_loop_drives_the_hard_dwa():
     # the loss's forward pass is the hard DWA's run, replanning included: the same
     # steps and outcomes as the hard evaluation; the soft loop drives otherwise
@@ -212,6 +217,7 @@ def test_the_straight_through_loop_drives_the_hard_dwa():
     assert np.any(np.abs(np.stack(list(ste.grad))) > 0)
 
 
+@pytest.mark.slow  # compiles the soft loop and its gradient (~50 s)
 def test_a_mission_that_arrived_has_the_terminal_terms_of_the_tolerance_circle():
     # arrival is an event: how deep inside the circle the arrival step ends (the
     # step length) must not reach the gradient, or every arrival rewards speed

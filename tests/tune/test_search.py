@@ -106,6 +106,7 @@ def test_resumed_run_ends_where_an_uninterrupted_one_does(tmp_path):
     assert search.load_state(tmp_path / "none.npz", s, PAPER_W) is None
 
 
+@pytest.mark.slow  # tunes on the closed loop (~40 s)
 def test_the_same_seed_gives_the_same_tuned_weights_on_the_closed_loop():
     g = room_group()
     s = TuneSettings(steps=2, starts=1, batch_size=3, seed=1, learning_rate=0.2)
@@ -150,6 +151,7 @@ def test_mission_clip_bounds_each_missions_gradient_before_the_mean(param):
     assert spent == free[2]
 
 
+@pytest.mark.slow  # tunes on the closed loop (~40 s)
 def test_the_straight_through_estimator_reaches_the_objective():
     # the objective's loss, gradient and success are those of the loop driven by
     # the hard DWA (tests/tune/test_closed_loop.py checks that loop)
