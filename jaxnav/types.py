@@ -231,7 +231,7 @@ class SensorConfig:
     Attributes:
         beams: beams per scan.
         steps: grid cells a beam's cast crosses at most: enough for ``reach`` at
-            ``cell`` (:func:`jaxnav.sense.lidar.cells_crossed`).
+            ``cell`` (:func:`jaxnav.maps.occupancy.cells_crossed`).
         cell: [m] the maps' resolution (the robot's map has the map's cells).
         subdivision: clearance-field cells per map cell along each axis (odd; the
             true field's, :func:`jaxnav.maps.clearance.subdivision`).
@@ -254,8 +254,8 @@ class SensorConfig:
 
     @property
     def stencil(self) -> int:
-        """Field cells of the local clearance's stencil on each side: every square
-        nearer than ``cap`` lies within it."""
+        """The local clearance's stencil in field cells on each side (every square
+        nearer than ``cap`` lies within it)."""
         return int(math.ceil(self.cap / (self.cell / self.subdivision) - 1e-9)) + 1
 
     @property
@@ -265,8 +265,8 @@ class SensorConfig:
 
     @property
     def block(self) -> int:
-        """Map cells along each side of what the local clearance reads: the world's
-        and the robot's maps have at least this many along each axis."""
+        """The map cells along each side of what the local clearance reads (the
+        world's and the robot's maps have at least this many along each axis)."""
         return self.window + 2 * self.margin
 
     def __post_init__(self):

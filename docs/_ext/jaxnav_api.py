@@ -257,7 +257,9 @@ def _top_level_names(module) -> set[str]:
             names.add(node.name)
         elif isinstance(node, (ast.Assign, ast.AnnAssign)):
             targets = node.targets if isinstance(node, ast.Assign) else [node.target]
-            names.update(t.id for t in targets if isinstance(t, ast.Name))
+            for t in targets:  # ``A, B = 0, 1`` binds both
+                elts = t.elts if isinstance(t, ast.Tuple) else [t]
+                names.update(e.id for e in elts if isinstance(e, ast.Name))
     return names
 
 

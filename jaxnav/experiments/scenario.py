@@ -213,8 +213,8 @@ class SensorSpec:
 
 def parse_sensor(ctx: Validator, t, where: str, dt: float) -> SensorSpec:
     """A :class:`SensorSpec` from a ``[sensor]`` table (``where`` names it in
-    errors; ``dt`` [s] bounds ``rate``). Missing keys take :data:`jaxnav.presets.
-    SENSOR`'s values (a scan at every step)."""
+    errors; ``dt`` [s] bounds ``rate``). Missing keys take the values of
+    :data:`jaxnav.presets.SENSOR` (a scan at every step)."""
     ctx.table(t, where, SENSOR_KEYS)
     base = presets.SENSOR
     beams = ctx.integer(t, f"{where}.beams", presets.SENSOR_BEAMS, lo=1, hi=MAX_BEAMS)

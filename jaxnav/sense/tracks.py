@@ -4,10 +4,10 @@ A robot of a sensed mission knows a disc only through the returns its lidar gets
 off it. The rules:
 
 * **Matching.** A return is matched to the disc it came from: the simulated
-  detector segments the scan perfectly (the lidar knows which object each beam hit,
-  :data:`jaxnav.sense.lidar.Cast.kind`), as a tracking pipeline's segmentation does
-  for discs that stand apart. What the robot does not get is the disc's position,
-  size or velocity.
+  detector segments the scan perfectly (the lidar knows which object each beam hit:
+  the ``kind`` of :class:`jaxnav.sense.lidar.Cast`), as a tracking pipeline's
+  segmentation does for discs that stand apart. What the robot does not get is the
+  disc's position, size or velocity.
 * **Measurement** (:func:`measure_discs`), from a disc's returns: the nearest
   return's beam points at the disc's centre, which lies one radius beyond it; the
   radius follows from the nearest return's range and the bearings the returns span

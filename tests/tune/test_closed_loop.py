@@ -67,9 +67,8 @@ def test_gradient_is_finite_when_no_sample_is_admissible():
     assert np.all(np.isfinite(res.loss))
 
 
-@pytest.mark.parametrize(
-    "temperature", [pytest.param(1e-6, marks=pytest.mark.slow), 1e6]  # 1e-6: ~50 s
-)
+@pytest.mark.slow  # compiles the soft loop and its gradient (~50 s)
+@pytest.mark.parametrize("temperature", [1e-6, 1e6])
 def test_gradient_is_finite_at_the_temperature_limits(temperature):
     g = room_group()
     res = loop_loss(
