@@ -28,14 +28,16 @@ config do). Axis order: weight settings, then robots.
   axis of each chunk over it (``shard_map``: every device runs the vmapped missions
   of its slice, no communication), the batch padded to a multiple of the device
   count, and to at least two missions per device, with missions that are done from
-  the start and dropped again. With ``block=b`` the batch runs instead in
-  blocks of ``b`` missions on every device (``b x devices`` a call, each block
-  until its own missions are done; two blocks in flight, so that one's replanning
-  on the host overlaps the other's call): every device then runs the same compiled
-  shape whatever the device count, so a mission's row is the same bit for bit on
-  1 and on N devices. Without blocks it is not: XLA:CPU's fast math orders float
-  operations by the per-device shape (2-4 of 1,000 random-suite rows differed in
-  their last bits between 1 and 2 devices, 0 with blocks). Sweeps use
+  the start and dropped again. With ``block=b`` the batch runs instead in two
+  pools of ``b`` lanes on every device (``b x devices`` a call; two calls in
+  flight, so that one pool's replanning on the host overlaps the other's call);
+  a lane whose mission is done takes the next mission at the end of that call, so
+  that no lane waits for the longest mission of a block while missions are left:
+  every device then runs the same compiled shape whatever the device count, so a
+  mission's row is the same bit for bit on 1 and on N devices. Without blocks it
+  is not: XLA:CPU's fast math orders float operations by the per-device shape
+  (2-4 of 1,000 random-suite rows differed in their last bits between 1 and 2
+  devices, 0 with blocks). Sweeps use
   :func:`sweep_block` (:data:`CPU_BLOCK` on CPU).
 
 Inputs are stacked on the NumPy side (:func:`jaxnav.mission.spec.stack_pytrees`,
@@ -45,6 +47,7 @@ Inputs are stacked on the NumPy side (:func:`jaxnav.mission.spec.stack_pytrees`,
 from __future__ import annotations
 
 import functools
+import itertools
 from typing import NamedTuple
 
 import jax
@@ -58,7 +61,7 @@ from jaxnav.maps import clearance as _clearance
 from jaxnav.maps import occupancy as _occupancy
 from jaxnav.mission import loop
 from jaxnav.mission import spec as _spec
-from jaxnav.mission.chunks import chunk_steps, run_together
+from jaxnav.mission.chunks import IN_FLIGHT, chunk_steps, run_together
 from jaxnav.presets import SENSOR, SENSOR_BEAMS
 from jaxnav.sense import lidar
 from jaxnav.types import (
@@ -294,12 +297,13 @@ def simulate_flat(
         mesh: shard the batch over this 1-D mesh of local devices
             (:func:`local_mesh`), padding ``B`` to a multiple of its size (at least
             two missions per device); ``None``: one device, unsharded.
-        block: run the batch in blocks of ``block`` missions per device
-            (``min(block, B)``, at least 2; the last padded with missions done
-            from the start), each until its own missions are done, two in flight
+        block: run the batch in two pools of ``block`` lanes per device
+            (``min(block, B)``, at least 2), which take the missions in order and
+            give a lane the next mission as soon as its own is done (a lane with
+            none left idles), two calls in flight
             (:func:`~jaxnav.mission.chunks.run_together`); the rows then do not
-            depend on the device count (bit for bit on CPU).
-            ``replanner`` must then offer ``part(lo, hi)``, as
+            depend on the device count or on the other missions (bit for bit on
+            CPU). ``replanner`` must then offer ``lanes(index)``, as
             :class:`~jaxnav.mission.replan.Replanner` does. ``None``: one call.
         world: the true :class:`~jaxnav.types.OccupancyGrid` the lidar casts
             against (a sensed ``cfg`` only): shared, or stacked per mission as
@@ -396,11 +400,14 @@ def block_size(n: int, block: int) -> int:
 
 def idle_lane_share(steps, block: int, chunk: int, n_devices: int = 1) -> float:
     """The share of the lane-steps a blocked run (:func:`simulate_flat` with
-    ``block``) computes for missions already done (or for padding).
+    ``block``) computes for missions already done, or for idle lanes.
 
-    Each call of ``block_size x n_devices`` consecutive missions runs in chunks of
-    ``chunk`` steps until its last mission is done; every lane computes every
-    step of every chunk.
+    It replays the run's schedule: :data:`~jaxnav.mission.chunks.IN_FLIGHT` pools
+    of ``block_size x n_devices`` lanes, taking turns, each call ``chunk`` steps
+    of every lane; a mission holds its lane for ``max(ceil(steps / chunk), 1)``
+    calls, and the next mission takes the lane after that call; a pool ends when
+    no mission is left for any of its lanes. An unblocked run is one pool of the
+    whole batch (``block = B``) with nothing left to take.
 
     Args:
         steps: int[B], each mission's steps until it was done, in the batch's order
@@ -411,12 +418,25 @@ def idle_lane_share(steps, block: int, chunk: int, n_devices: int = 1) -> float:
         ``1 - sum(steps) / lane_steps``, in [0, 1).
     """
     steps = np.asarray(steps, np.int64)
-    per_call = block_size(steps.size, block) * n_devices
-    lanes = 0
-    for lo in range(0, steps.size, per_call):
-        longest = int(steps[lo : lo + per_call].max())
-        lanes += per_call * max(-(-longest // chunk), 1) * chunk
-    return 1.0 - float(steps.sum()) / lanes if lanes else 0.0
+    if steps.size == 0:
+        return 0.0
+    lanes = block_size(steps.size, block) * n_devices
+    calls = iter(np.maximum(-(-steps // chunk), 1).tolist())
+    pools = []  # per pool: the calls each busy lane's mission still needs
+    for _ in range(IN_FLIGHT):
+        pool = list(itertools.islice(calls, lanes))
+        if pool:
+            pools.append(pool)
+    lane_steps = 0
+    while pools:
+        for pool in list(pools):
+            lane_steps += lanes * chunk
+            left = [c - 1 for c in pool if c > 1]
+            left += list(itertools.islice(calls, len(pool) - len(left)))
+            pool[:] = left
+            if not pool:
+                pools.remove(pool)
+    return 1.0 - float(steps.sum()) / lane_steps
 
 
 def sweep_block() -> int | None:
@@ -518,33 +538,146 @@ def _done_from(carry, n: int):
 
 def _simulate_blocks(specs, maps, weights, cfg, per_robot_map, chunk, replanner,
                      mesh, block):  # fmt: skip
-    """:func:`simulate_flat` in blocks of ``block_size`` missions per device, each
-    padded to the same shape and run until its own missions are done; two in flight
-    (:func:`~jaxnav.mission.chunks.run_together`), so that one block's replanning
-    on the host overlaps the other's call on the devices."""
+    """:func:`simulate_flat` in :data:`~jaxnav.mission.chunks.IN_FLIGHT` pools of
+    ``block_size`` lanes per device (:func:`_pool`), which take the missions in
+    their order and refill a lane with the next mission as soon as its mission is
+    done; one pool's replanning on the host overlaps the other's call on the
+    devices (:func:`~jaxnav.mission.chunks.run_together`).
+
+    Each mission takes the steps it takes alone (its lane is its own: vmapped, and
+    started at a chunk boundary, so its replanning comes after the same steps), so
+    its row does not depend on which lane, pool or neighbours it had.
+    """
+    specs, weights = jax.tree.map(np.asarray, (specs, weights))
+    if per_robot_map:
+        maps = jax.tree.map(np.asarray, maps)
     n = int(np.shape(specs.goal)[0])
-    n_dev = 1 if mesh is None else mesh.size
-    per_call = block_size(n, block) * n_dev
+    lanes = block_size(n, block) * (1 if mesh is None else mesh.size)
+    init, advance, put_maps = _lane_calls(cfg, chunk, per_robot_map, mesh)
 
-    def runs():  # made as they start
-        for lo in range(0, n, per_call):
-            hi = min(lo + per_call, n)
+    def take(ks):  # the inputs of missions ks, stacked (writable copies)
+        out = jax.tree.map(lambda a: a[ks], (specs, weights))
+        return out[0], (jax.tree.map(lambda a: a[ks], maps) if per_robot_map
+                        else maps), out[1]  # fmt: skip
 
-            def part(tree, lo=lo, hi=hi):
-                return jax.tree.map(lambda a: np.asarray(a)[lo:hi], tree)
+    queue = iter(range(n))
+    done: dict = {}  # mission -> (its final carry, its trajectory rows)
+    pools = [_pool(queue, take, lanes, init, advance, put_maps, cfg, chunk,
+                   replanner, done) for _ in range(IN_FLIGHT)]  # fmt: skip
+    steps_run = max(run_together(pools))
+    carry = jax.tree.map(lambda *a: np.stack(a), *(done[k][0] for k in range(n)))
+    met = jax.tree.map(np.asarray, loop.metrics(carry, cfg))
+    width = len(loop.TRAJECTORY_COLUMNS)
+    if not cfg.record:
+        return met, np.zeros((n, 0, width), np.float32), steps_run
+    traj = np.stack([_rows_to(done[k][1], cfg.max_steps + 1) for k in range(n)])
+    return met, traj, steps_run
 
-            rp = None if replanner is None else replanner.part(lo, hi)
-            sub = (part(specs), part(maps) if per_robot_map else maps, part(weights))
-            if mesh is None:
-                yield _one_run(*sub, cfg, per_robot_map, chunk, rp, per_call)
-            else:
-                yield _sharded_run(*sub, cfg, per_robot_map, chunk, rp, mesh,
-                                   per_call)  # fmt: skip
 
-    parts = run_together(runs())
-    met = jax.tree.map(lambda *a: np.concatenate(a), *(p[0] for p in parts))
-    steps_run = max(p[2] for p in parts)
-    return met, np.concatenate([p[1] for p in parts]), steps_run
+def _rows_to(rows: list, length: int) -> np.ndarray:
+    """One mission's trajectory rows (f32[t_i, 6] pieces) as f32[length, 6]: cut,
+    or, when it stopped early, its final row repeated (its carry is frozen)."""
+    traj = np.concatenate(rows)[:length]
+    return np.concatenate([traj, np.repeat(traj[-1:], length - len(traj), 0)])
+
+
+def _lane_calls(cfg, chunk: int, per_robot_map: bool, mesh):
+    """``(init(specs, maps), advance(carry, specs, maps, weights), put_maps)`` of a
+    pool's calls: jitted on one device, or over ``mesh`` (inputs placed there)."""
+    if mesh is None:
+        def init(sp, m):
+            return _init_flat(sp, m, cfg, per_robot_map)
+
+        def advance(c, sp, m, w):
+            return _advance_flat(c, sp, m, w, cfg, chunk, per_robot_map)
+
+        return init, advance, jax.device_put
+    init_fn, advance_fn, shard, map_shard = _sharded(mesh, cfg, chunk, per_robot_map)
+
+    def init(sp, m):
+        return init_fn(jax.device_put(sp, shard), m)
+
+    def advance(c, sp, m, w):  # a no-op put for arrays already there
+        return advance_fn(*jax.device_put((c, sp), shard), m, jax.device_put(w, shard))
+
+    return init, advance, lambda m: jax.device_put(m, map_shard)
+
+
+def _pool(queue, take, lanes: int, init, advance, put_maps, cfg, chunk: int,
+          replanner, done):  # fmt: skip
+    """One pool of ``lanes`` missions as a run for :func:`~jaxnav.mission.chunks.
+    run_together` (a generator that returns the steps it ran).
+
+    It takes missions from ``queue`` (an iterator of batch indices, shared with the
+    other pools), advances them ``chunk`` steps a call, and after each call puts
+    each mission that is done (or at ``cfg.max_steps``) into ``done`` (its final
+    carry and trajectory rows, NumPy) and the next missions of ``queue`` into the
+    freed lanes (their initial carries from one ``init`` of the whole pool, so
+    every call has one shape); then it serves the replanning requests. A lane with
+    no mission left is done from the start. It ends when every lane is idle.
+    """
+    slot = np.full(lanes, -1)
+    first = list(itertools.islice(queue, lanes))
+    if not first:
+        return 0
+    slot[: len(first)] = first
+    specs, maps, weights = take(np.where(slot >= 0, slot, first[0]))
+    dev_maps = put_maps(maps)
+    carry = jax.tree.map(np.array, init(specs, dev_maps))
+    carry.done[slot < 0] = True
+    traces = {}  # mission -> its trajectory rows so far (cfg.record)
+
+    def started(js):
+        if cfg.record:
+            row = np.asarray(loop.trajectory_row(carry))
+            for j in js:
+                traces[int(slot[j])] = [row[j : j + 1]]
+
+    def serve(carry, specs):
+        if replanner is None or not np.any(carry.replan & ~carry.done):
+            return carry, specs
+        return replanner.lanes(slot)(carry, specs)
+
+    started(np.flatnonzero(slot >= 0))
+    carry, specs = serve(carry, specs)  # requests at the start (a first plan)
+    steps_run = 0
+    while True:
+        carry, part = advance(carry, specs, dev_maps, weights)
+        steps_run += chunk
+        yield  # the call runs; the other pool dispatches or replans meanwhile
+        carry = jax.tree.map(np.array, carry)
+        busy = slot >= 0
+        if part is not None:
+            part = np.asarray(part)
+            for j in np.flatnonzero(busy):
+                traces[int(slot[j])].append(part[j])
+        finished = np.flatnonzero(busy & (carry.done | (carry.steps >= cfg.max_steps)))
+        for j in finished:
+            k = int(slot[j])
+            done[k] = (jax.tree.map(lambda a, j=j: a[j].copy(), carry),
+                       traces.pop(k, None))  # fmt: skip
+        slot[finished] = -1
+        new = list(itertools.islice(queue, len(finished)))
+        if new:
+            js = finished[: len(new)]
+            slot[js] = new
+            sp, mp, w = take(np.asarray(new))
+            for dst, src in ((specs, sp), (weights, w)) + (
+                ((maps, mp),) if mp is not maps else ()
+            ):
+                for a, b in zip(jax.tree.leaves(dst), jax.tree.leaves(src),
+                                strict=True):  # fmt: skip
+                    a[js] = b
+            if mp is not maps:
+                dev_maps = put_maps(maps)
+            fresh = jax.tree.map(np.asarray, init(specs, dev_maps))
+            for a, b in zip(jax.tree.leaves(carry), jax.tree.leaves(fresh),
+                            strict=True):  # fmt: skip
+                a[js] = b[js]
+            started(js)
+        if np.all(slot < 0):
+            return steps_run
+        carry, specs = serve(carry, specs)
 
 
 def simulate_list(

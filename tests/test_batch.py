@@ -222,10 +222,18 @@ def test_blocked_runs_give_the_same_rows_with_and_without_a_mesh():
     assert runs[0][1].shape == (3, 101, 6)
 
 
-def test_the_idle_lane_share_counts_the_lane_steps_a_blocked_run_computes(
-    monkeypatch,
-):
+def test_a_refilled_run_gives_each_mission_the_row_it_has_alone(monkeypatch):
+    # seven missions of different lengths (the three room missions, which time
+    # out, and four that start near the goal) in pools of two lanes: four start,
+    # and each freed lane takes the next mission
     specs, cmaps, ws, cfg = _three_room_missions()
+    near = [room_scenario(x=x, y=y) for x, y in ((14.0, 6.0), (12.0, 4.0),
+                                                  (13.0, 8.0), (9.0, 10.0))]
+    specs += [scenario_spec(s, cfg)[0] for s in near]
+    cmaps += [make_clearance_map(s.grid) for s in near]
+    ws += [s.weight_params() for s in near]
+    order = [3, 0, 4, 5, 1, 6, 2]
+    specs, cmaps, ws = ([x[k] for k in order] for x in (specs, cmaps, ws))
     advance, lane_steps = batch._advance_flat, []
 
     def counted(c, sp, maps, weights, cfg, chunk, per_robot_map):
@@ -233,8 +241,20 @@ def test_the_idle_lane_share_counts_the_lane_steps_a_blocked_run_computes(
         return advance(c, sp, maps, weights, cfg, chunk, per_robot_map)
 
     monkeypatch.setattr(batch, "_advance_flat", counted)
-    met, _, _ = batch.simulate_list(specs, cmaps, ws, cfg, chunk=50, block=2)
+    met, traj, _ = batch.simulate_list(specs, cmaps, ws, cfg, chunk=50, block=2)
+    computed = sum(lane_steps)  # the refilled run's lane-steps
+    assert len(lane_steps) > 4  # some lanes were refilled
+    # each alone, in a call of the same shape (two lanes, one idle)
+    for k in range(len(specs)):
+        m1, t1, _ = batch.simulate_list(specs[k : k + 1], cmaps[k : k + 1],
+                                        ws[k : k + 1], cfg, chunk=50, block=2)
+        for a, b in zip(jax.tree.leaves(m1), jax.tree.leaves(met), strict=True):
+            np.testing.assert_array_equal(a[0], b[k])
+        np.testing.assert_array_equal(t1[0], traj[k])
+    assert len(set(met.steps.tolist())) > 1
+    # the idle-lane share replays the schedule: the lane-steps the calls computed
     done = int(np.sum(met.steps))
-    assert 0 < done < sum(lane_steps)
     share = batch.idle_lane_share(met.steps, block=2, chunk=50)
-    assert share == pytest.approx(1 - done / sum(lane_steps))
+    assert share == pytest.approx(1 - done / computed)
+    assert batch.idle_lane_share([120, 10, 10, 10, 10], block=2, chunk=50) == (
+        pytest.approx(1 - 160 / (4 * 2 * 50)))  # fmt: skip

@@ -375,17 +375,19 @@ def run_chunk(rows, specs, cmaps, shape, cfg, chunk: int, cases, options, mesh=N
     sensor``) needs ``worlds`` (:func:`missions`) and runs in scan chunks of
     :data:`~jaxnav.mission.chunks.SENSED_CHUNK` steps.
 
-    Every call has the same shape: on CPU the chunk runs in blocks of
-    :func:`jaxnav.batch.block_size` missions per device
-    (:func:`~jaxnav.batch.sweep_block`), the last one padded, so a row does not
-    depend on the device count; elsewhere the chunk is padded to ``chunk`` and split
-    over the devices.
+    Every call has the same shape: on CPU the chunk runs in pools of
+    :func:`jaxnav.batch.block_size` lanes per device
+    (:func:`~jaxnav.batch.sweep_block`), refilled as missions end, so a row does
+    not depend on the device count; elsewhere the chunk is padded to ``chunk`` and
+    split over the devices.
     """
     block = sweep_block()
     if block is not None:  # the same calls in every chunk of the study
         block = block_size(chunk, block)
-    size = chunk if block is None else -(-len(rows) // block) * block
-    pad = rows + [rows[-1]] * (size - len(rows))  # fixed shapes; dropped below
+    # fixed shapes: padded to the chunk, or on CPU to one pool (lanes of a pool
+    # that no mission is left for go idle, so more missions need no padding)
+    size = chunk if block is None else max(len(rows), block)
+    pad = rows + [rows[-1]] * (size - len(rows))  # dropped below
     replanner = Replanner.for_batch(
         [cases[r["case_index"]].grid for r in pad],
         [options[r["spec"]] for r in pad],

@@ -58,16 +58,16 @@ class Replanner:
         max_key_nodes: the specs' key-node slots.
         max_route_points: the specs' route slots.
         events: what it did, ``(mission, step, route [n, 2])`` per new plan.
-        offset: the batch index of this replanner's first mission (see
-            :meth:`part`), added to the mission index of its events.
+        index: the batch index of each of its missions, the mission index of its
+            events (see :meth:`lanes`), or ``None``: its own order.
         plans: ``plans(grid, start_cell, goal_cell, options, discs)``: A*
             (:func:`jaxnav.planning.astar.plan`) remembering its last
-            :data:`MEMORY` results; shared by the parts of this replanner.
+            :data:`MEMORY` results; shared by the lanes of this replanner.
         clearances: ``clearances(grid, discs)``: the clearance with the discs
             (:func:`jaxnav.planning.costmap.clearance_with`), remembered likewise.
         sensed: plan on what each robot knows (module docstring).
         known_maps: the sensed maps by content (the last :data:`MEMORY`), shared
-            by the parts of this replanner.
+            by the lanes of this replanner.
     """
 
     grids: list
@@ -76,7 +76,7 @@ class Replanner:
     max_key_nodes: int
     max_route_points: int
     events: list = field(default_factory=list)
-    offset: int = 0
+    index: tuple | None = None
     plans: object = field(default=None, repr=False, compare=False)
     clearances: object = field(default=None, repr=False, compare=False)
     sensed: bool = False
@@ -104,12 +104,20 @@ class Replanner:
             sensed=cfg.sensor is not None,
         )
 
-    def part(self, lo: int, hi: int) -> Replanner:
-        """The replanner of missions ``lo:hi`` of the batch, for a call that runs
-        only those (:func:`jaxnav.batch.simulate_flat` with ``block``); its events
-        go to this replanner's list, with their batch index."""
-        return replace(self, grids=self.grids[lo:hi], options=self.options[lo:hi],
-                       offset=self.offset + lo)  # fmt: skip
+    def lanes(self, index) -> Replanner:
+        """The replanner of a call whose ``j``-th mission is mission ``index[j]``
+        of the batch (a refilled run's lanes, :func:`jaxnav.batch.simulate_flat`
+        with ``block``; an index < 0: an idle lane, never served); its events go to
+        this replanner's list, with their batch index."""
+        index = tuple(int(k) for k in index)
+        first = next((k for k in index if k >= 0), 0)
+        return replace(
+            self,
+            grids=[self.grids[k if k >= 0 else first] for k in index],
+            options=[self.options[k if k >= 0 else first] for k in index],
+            index=tuple(k if self.index is None or k < 0 else self.index[k]
+                        for k in index),  # fmt: skip
+        )
 
     def __call__(self, carry, specs):
         """Serve the requests in ``carry`` (writable NumPy pytrees with a leading
@@ -180,7 +188,8 @@ class Replanner:
         legs = np.diff(np.concatenate([pos[None], plan.targets]), axis=0)
         carry.best_remaining[i] = np.float32(np.hypot(*legs.T).sum())
         carry.n_replans[i] += int(carry.steps[i] > 0)  # a sensed first plan: not
-        self.events.append((self.offset + i, int(carry.steps[i]), plan.route))
+        k = i if self.index is None else self.index[i]
+        self.events.append((k, int(carry.steps[i]), plan.route))
 
 
 def _start_cell(grid, pos, clear) -> np.ndarray:

@@ -71,13 +71,17 @@ def test_each_request_gets_the_plan_of_a_direct_call(asked):
     assert len(rp.events) == len(POSITIONS)
 
 
-def test_a_part_shares_its_replanners_memory(asked):
+def test_a_pools_lanes_share_the_replanners_memory(asked):
     sc, cfg, carry, specs, options = asked
     rp = Replanner.for_batch([sc.grid] * len(POSITIONS), options, cfg)
-    part = rp.part(1, 3)
-    sub = jax.tree.map(lambda a: np.array(a[1:3]), (carry, specs))
-    part(*sub)
-    rp(jax.tree.map(np.array, carry), jax.tree.map(np.array, specs))
-    assert part.plans is rp.plans
-    assert rp.plans.cache_info().misses == 3  # 1-2 planned once, in the part
-    assert [e[0] for e in rp.events[:2]] == [1, 2]  # the part's, by batch index
+    lanes = rp.lanes([2, -1, 1])  # missions 2 and 1, and an idle lane
+    sub = jax.tree.map(lambda a: np.array(a[[2, 0, 1]]), (carry, specs))
+    sub[0].done[1] = True  # an idle lane is done
+    lanes(*sub)
+    _, full = rp(jax.tree.map(np.array, carry), jax.tree.map(np.array, specs))
+    assert lanes.plans is rp.plans
+    assert rp.plans.cache_info().misses == 3  # 1-2 planned once, in the lanes
+    assert [e[0] for e in rp.events[:2]] == [2, 1]  # the lanes', by batch index
+    np.testing.assert_array_equal(sub[1].keys.xy[0], full.keys.xy[2])
+    np.testing.assert_array_equal(sub[1].keys.xy[2], full.keys.xy[1])
+    assert sub[0].replan[1] and not sub[0].replan[0]  # the idle lane is not served
