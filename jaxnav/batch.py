@@ -28,13 +28,14 @@ config do). Axis order: weight settings, then robots.
   axis of each chunk over it (``shard_map``: every device runs the vmapped missions
   of its slice, no communication), the batch padded to a multiple of the device
   count, and to at least two missions per device, with missions that are done from
-  the start and dropped again. With ``block=b`` the batch runs instead in two
-  pools of ``b`` lanes on every device (``b x devices`` a call; two calls in
-  flight, so that one pool's replanning on the host overlaps the other's call);
-  a lane whose mission is done takes the next mission at the end of that call, so
-  that no lane waits for the longest mission of a block while missions are left:
-  every device then runs the same compiled shape whatever the device count, so a
-  mission's row is the same bit for bit on 1 and on N devices. Without blocks it
+  the start and dropped again. With ``block=b`` the batch runs instead in
+  blocks of ``b`` missions on every device (``b x devices`` a call, each block
+  until its own missions are done; two calls in flight, so that one's replanning
+  on the host overlaps the other's call); with ``slices`` in longer runs, whose
+  ``b`` lanes are refilled with the run's next mission as missions end. Every
+  device then runs the same compiled shape, and each block or run sees only its
+  own missions, whatever the device count, so a mission's row is the same bit for
+  bit on 1 and on N devices. Without blocks it
   is not: XLA:CPU's fast math orders float operations by the per-device shape
   (2-4 of 1,000 random-suite rows differed in their last bits between 1 and 2
   devices, 0 with blocks). Sweeps use
@@ -275,6 +276,8 @@ def simulate_flat(
     mesh: Mesh | None = None,
     block: int | None = None,
     world=None,
+    on_done=None,
+    slices=None,
 ):
     """A flat batch of ``B`` missions, stopped early once all are done.
 
@@ -297,17 +300,27 @@ def simulate_flat(
         mesh: shard the batch over this 1-D mesh of local devices
             (:func:`local_mesh`), padding ``B`` to a multiple of its size (at least
             two missions per device); ``None``: one device, unsharded.
-        block: run the batch in two pools of ``block`` lanes per device
-            (``min(block, B)``, at least 2), which take the missions in order and
-            give a lane the next mission as soon as its own is done (a lane with
-            none left idles), two calls in flight
+        block: run the batch in blocks of ``block`` missions per device
+            (``min(block, B)``, at least 2; the last one's idle lanes hold its last
+            mission, done from the start), each until its own missions are done,
+            on two pools of one block per device, two calls in flight
             (:func:`~jaxnav.mission.chunks.run_together`); the rows then do not
-            depend on the device count or on the other missions (bit for bit on
-            CPU). ``replanner`` must then offer ``lanes(index)``, as
+            depend on the device count (bit for bit on CPU). ``replanner`` must
+            then offer ``lanes(index)``, as
             :class:`~jaxnav.mission.replan.Replanner` does. ``None``: one call.
+        slices: with ``block``, runs of consecutive missions instead of the blocks
+            (their lengths, summing to ``B``): a device's ``block`` lanes take one
+            run at a time and give a lane the run's next mission as soon as its
+            own is done (refilled), so a run does not wait for its slowest
+            mission while others are left; the rows do not depend on the device
+            count either (a run's lanes see only its own missions).
         world: the true :class:`~jaxnav.types.OccupancyGrid` the lidar casts
             against (a sensed ``cfg`` only): shared, or stacked per mission as
             ``cmap`` (:func:`jaxnav.maps.occupancy.stack_occupancy`).
+        on_done: with ``block``, ``on_done(indices, metrics)`` after each call in
+            which missions ended: their batch indices (int[k]) and NumPy
+            :class:`~jaxnav.mission.loop.MissionMetrics` (leaves ``[k, ...]``),
+            e.g. to save a sweep's parts as they complete.
 
     Returns:
         ``(metrics, trajectories, steps_run)``: NumPy
@@ -317,9 +330,19 @@ def simulate_flat(
     """
     maps = (cmap, world)
     if block is not None:
-        return _simulate_blocks(
-            specs, maps, weights, cfg, per_robot_map, chunk, replanner, mesh, block
-        )
+        specs, weights = jax.tree.map(np.asarray, (specs, weights))
+        if per_robot_map:
+            maps = jax.tree.map(np.asarray, maps)
+
+        def take(ks):  # the inputs of missions ks, stacked (writable copies)
+            sp, w = jax.tree.map(lambda a: a[ks], (specs, weights))
+            return sp, (jax.tree.map(lambda a: a[ks], maps) if per_robot_map
+                        else maps), w  # fmt: skip
+
+        n = int(np.shape(specs.goal)[0])
+        return _simulate_blocks(n, take, None if per_robot_map else maps, cfg,
+                                chunk, replanner, mesh, block, on_done,
+                                slices)  # fmt: skip
     if mesh is not None:
         size = padded_size(int(np.shape(specs.goal)[0]), mesh.size)
         return _simulate_sharded(specs, maps, weights, cfg, per_robot_map, chunk,
@@ -398,21 +421,23 @@ def block_size(n: int, block: int) -> int:
     return max(_MIN_PER_DEVICE, min(block, n))
 
 
-def idle_lane_share(steps, block: int, chunk: int, n_devices: int = 1) -> float:
+def idle_lane_share(steps, block: int, chunk: int, n_devices: int = 1,
+                    slices=None) -> float:  # fmt: skip
     """The share of the lane-steps a blocked run (:func:`simulate_flat` with
     ``block``) computes for missions already done, or for idle lanes.
 
     It replays the run's schedule: :data:`~jaxnav.mission.chunks.IN_FLIGHT` pools
-    of ``block_size x n_devices`` lanes, taking turns, each call ``chunk`` steps
-    of every lane; a mission holds its lane for ``max(ceil(steps / chunk), 1)``
-    calls, and the next mission takes the lane after that call; a pool ends when
-    no mission is left for any of its lanes. An unblocked run is one pool of the
-    whole batch (``block = B``) with nothing left to take.
+    of ``n_devices`` x lanes, taking turns, each call ``chunk`` steps of every lane;
+    each device's lanes hold one run of missions (``slices``; default the blocks) at
+    a time; a mission holds its lane for ``max(ceil(steps / chunk), 1)`` calls, and
+    the run's next mission takes the lane after that call; a device whose run is
+    over takes the next run. An unblocked run is one pool of the whole batch
+    (``block = B``) with nothing left to take.
 
     Args:
         steps: int[B], each mission's steps until it was done, in the batch's order
             (:class:`~jaxnav.mission.loop.MissionMetrics` ``steps``).
-        block, chunk, n_devices: as the run was given them.
+        block, chunk, n_devices, slices: as the run was given them.
 
     Returns:
         ``1 - sum(steps) / lane_steps``, in [0, 1).
@@ -420,23 +445,50 @@ def idle_lane_share(steps, block: int, chunk: int, n_devices: int = 1) -> float:
     steps = np.asarray(steps, np.int64)
     if steps.size == 0:
         return 0.0
-    lanes = block_size(steps.size, block) * n_devices
-    calls = iter(np.maximum(-(-steps // chunk), 1).tolist())
-    pools = []  # per pool: the calls each busy lane's mission still needs
+    lanes, slices = _lanes_and_slices(steps.size, block, slices)
+    calls = np.maximum(-(-steps // chunk), 1).tolist()
+    bounds = np.cumsum([0, *slices]).tolist()
+    runs = iter(zip(bounds[:-1], bounds[1:], strict=True))
+
+    def new_run():  # [its missions not begun, the calls its busy lanes still need]
+        run = next(runs, None)
+        if run is None:
+            return None
+        left = iter(calls[run[0] : run[1]])
+        return [left, list(itertools.islice(left, lanes))]
+
+    pools = []
     for _ in range(IN_FLIGHT):
-        pool = list(itertools.islice(calls, lanes))
-        if pool:
-            pools.append(pool)
+        devices = [new_run() for _ in range(n_devices)]
+        if any(d is not None for d in devices):
+            pools.append(devices)
     lane_steps = 0
     while pools:
-        for pool in list(pools):
-            lane_steps += lanes * chunk
-            left = [c - 1 for c in pool if c > 1]
-            left += list(itertools.islice(calls, len(pool) - len(left)))
-            pool[:] = left
-            if not pool:
-                pools.remove(pool)
+        for devices in list(pools):
+            lane_steps += n_devices * lanes * chunk
+            for i, dev in enumerate(devices):
+                if dev is None:
+                    continue
+                busy = [c - 1 for c in dev[1] if c > 1]
+                busy += list(itertools.islice(dev[0], len(dev[1]) - len(busy)))
+                dev[1] = busy
+                if not busy:
+                    devices[i] = new_run()
+            if all(d is None for d in devices):
+                pools.remove(devices)
     return 1.0 - float(steps.sum()) / lane_steps
+
+
+def _lanes_and_slices(n: int, block: int, slices):
+    """``(lanes per device, run lengths)`` of a blocked run of ``n`` missions:
+    the runs given (``block`` lanes), or blocks of :func:`block_size`."""
+    if slices is None:
+        lanes = block_size(n, block)
+        return lanes, [min(lanes, n - lo) for lo in range(0, n, lanes)]
+    slices = [int(x) for x in slices]
+    if sum(slices) != n or min(slices) < 1:
+        raise ValueError(f"slices {slices} do not split the {n} missions")
+    return max(_MIN_PER_DEVICE, block), slices
 
 
 def sweep_block() -> int | None:
@@ -536,41 +588,40 @@ def _done_from(carry, n: int):
     return carry
 
 
-def _simulate_blocks(specs, maps, weights, cfg, per_robot_map, chunk, replanner,
-                     mesh, block):  # fmt: skip
-    """:func:`simulate_flat` in :data:`~jaxnav.mission.chunks.IN_FLIGHT` pools of
-    ``block_size`` lanes per device (:func:`_pool`), which take the missions in
-    their order and refill a lane with the next mission as soon as its mission is
-    done; one pool's replanning on the host overlaps the other's call on the
-    devices (:func:`~jaxnav.mission.chunks.run_together`).
+def _simulate_blocks(n: int, take, shared, cfg, chunk, replanner, mesh, block,
+                     on_done=None, slices=None):  # fmt: skip
+    """:func:`simulate_flat` of ``n`` missions in runs (``slices``: consecutive
+    runs of missions, by their lengths; default runs of ``block_size``, the
+    blocks) on :data:`~jaxnav.mission.chunks.IN_FLIGHT` pools of ``lanes`` per
+    device (:func:`_pool`): a device's lanes take one run at a time and refill a
+    lane with the run's next mission as soon as its mission is done; when the
+    run's missions are all done they take the next run. One pool's replanning on
+    the host overlaps the other's call (:func:`~jaxnav.mission.chunks.run_together`).
 
-    Each mission takes the steps it takes alone (its lane is its own: vmapped, and
-    started at a chunk boundary, so its replanning comes after the same steps), so
-    its row does not depend on which lane, pool or neighbours it had.
+    ``take(ks)`` gives the stacked NumPy ``(specs, maps, weights)`` of missions
+    ``ks`` (``maps = (cmap, world)``; with ``shared`` maps, ``shared`` itself), so
+    only the lanes' inputs are ever stacked. A run's lanes see only its own
+    missions (its idle lanes hold its last mission, done from the start), so its
+    rows do not depend on the device count, nor on which pool or device ran it.
     """
-    specs, weights = jax.tree.map(np.asarray, (specs, weights))
-    if per_robot_map:
-        maps = jax.tree.map(np.asarray, maps)
-    n = int(np.shape(specs.goal)[0])
-    lanes = block_size(n, block) * (1 if mesh is None else mesh.size)
+    per_robot_map = shared is None
+    lanes, slices = _lanes_and_slices(n, block, slices)
+    bounds = np.cumsum([0, *slices])
+    runs = iter(zip(bounds[:-1].tolist(), bounds[1:].tolist(), strict=True))
+    n_dev = 1 if mesh is None else mesh.size
     init, advance, put_maps = _lane_calls(cfg, chunk, per_robot_map, mesh)
-
-    def take(ks):  # the inputs of missions ks, stacked (writable copies)
-        out = jax.tree.map(lambda a: a[ks], (specs, weights))
-        return out[0], (jax.tree.map(lambda a: a[ks], maps) if per_robot_map
-                        else maps), out[1]  # fmt: skip
-
-    queue = iter(range(n))
-    done: dict = {}  # mission -> (its final carry, its trajectory rows)
-    pools = [_pool(queue, take, lanes, init, advance, put_maps, cfg, chunk,
-                   replanner, done) for _ in range(IN_FLIGHT)]  # fmt: skip
+    done: list = []  # per call that ended missions: (their indices, their metrics)
+    traces: dict = {}  # mission -> its trajectory rows (cfg.record)
+    pools = [_pool(runs, take, lanes, n_dev, init, advance, put_maps, cfg, chunk,
+                   replanner, done, traces, on_done)
+             for _ in range(IN_FLIGHT)]  # fmt: skip
     steps_run = max(run_together(pools))
-    carry = jax.tree.map(lambda *a: np.stack(a), *(done[k][0] for k in range(n)))
-    met = jax.tree.map(np.asarray, loop.metrics(carry, cfg))
+    order = np.argsort(np.concatenate([ks for ks, _ in done]), kind="stable")
+    met = jax.tree.map(lambda *a: np.concatenate(a)[order], *(m for _, m in done))
     width = len(loop.TRAJECTORY_COLUMNS)
     if not cfg.record:
         return met, np.zeros((n, 0, width), np.float32), steps_run
-    traj = np.stack([_rows_to(done[k][1], cfg.max_steps + 1) for k in range(n)])
+    traj = np.stack([_rows_to(traces[k], cfg.max_steps + 1) for k in range(n)])
     return met, traj, steps_run
 
 
@@ -603,81 +654,134 @@ def _lane_calls(cfg, chunk: int, per_robot_map: bool, mesh):
     return init, advance, lambda m: jax.device_put(m, map_shard)
 
 
-def _pool(queue, take, lanes: int, init, advance, put_maps, cfg, chunk: int,
-          replanner, done):  # fmt: skip
-    """One pool of ``lanes`` missions as a run for :func:`~jaxnav.mission.chunks.
-    run_together` (a generator that returns the steps it ran).
+def _pool(runs, take, lanes: int, n_dev: int, init, advance, put_maps, cfg,
+          chunk: int, replanner, done, traces, on_done=None):  # fmt: skip
+    """One pool of ``lanes`` missions on each of ``n_dev`` devices as a run for
+    :func:`~jaxnav.mission.chunks.run_together` (a generator that returns the steps
+    it ran).
 
-    It takes missions from ``queue`` (an iterator of batch indices, shared with the
-    other pools), advances them ``chunk`` steps a call, and after each call puts
-    each mission that is done (or at ``cfg.max_steps``) into ``done`` (its final
-    carry and trajectory rows, NumPy) and the next missions of ``queue`` into the
-    freed lanes (their initial carries from one ``init`` of the whole pool, so
-    every call has one shape); then it serves the replanning requests. A lane with
-    no mission left is done from the start. It ends when every lane is idle.
+    Each device's lanes hold one run of missions (``runs``: an iterator of
+    ``(lo, hi)`` batch index ranges, shared with the other pools) at a time. After
+    each call of ``chunk`` steps it puts the missions that are done (or at
+    ``cfg.max_steps``) into ``done`` (their indices and NumPy metrics; their
+    trajectory rows stay in ``traces``; then ``on_done``) and the run's next
+    missions into the freed lanes; a device whose run is over takes the next run
+    into all its lanes (the lanes no mission is left for hold the run's last
+    mission, done from the start). Initial carries come from one ``init`` of the
+    whole pool, so every call has one shape. Then it serves the replanning
+    requests. It ends when no device has a run left.
     """
-    slot = np.full(lanes, -1)
-    first = list(itertools.islice(queue, lanes))
-    if not first:
-        return 0
-    slot[: len(first)] = first
-    specs, maps, weights = take(np.where(slot >= 0, slot, first[0]))
-    dev_maps = put_maps(maps)
-    carry = jax.tree.map(np.array, init(specs, dev_maps))
-    carry.done[slot < 0] = True
-    traces = {}  # mission -> its trajectory rows so far (cfg.record)
+    slot = np.full(n_dev * lanes, -1)  # the mission in each lane (-1: idle)
+    queues = [iter(())] * n_dev  # each device's run: the missions it has not begun
+    live = [False] * n_dev  # whether the device holds a run
+    state = {}
+
+    def fill(js, ks):  # missions ks into lanes js: inputs and initial carries
+        sp, mp, w = take(np.asarray(ks))
+        if not state:
+            state.update(specs=sp, maps=mp, weights=w)
+            state["dev_maps"] = put_maps(mp)
+            state["carry"] = jax.tree.map(np.array, init(sp, state["dev_maps"]))
+            return
+        for dst, src in ((state["specs"], sp), (state["weights"], w)) + (
+            ((state["maps"], mp),) if mp is not state["maps"] else ()
+        ):
+            for a, b in zip(jax.tree.leaves(dst), jax.tree.leaves(src), strict=True):
+                a[js] = b
+        if mp is not state["maps"]:
+            state["dev_maps"] = put_maps(state["maps"])
+        fresh = jax.tree.map(np.asarray, init(state["specs"], state["dev_maps"]))
+        for a, b in zip(jax.tree.leaves(state["carry"]), jax.tree.leaves(fresh),
+                        strict=True):  # fmt: skip
+            a[js] = b[js]
+
+    def start_runs(devices):  # a new run on each of these devices (all lanes)
+        js_all, ks_all, idle = [], [], []
+        for i in devices:
+            run = next(runs, None)
+            live[i] = run is not None
+            if run is None:
+                continue
+            lo, hi = run
+            queues[i] = iter(range(lo, hi))
+            ks = list(itertools.islice(queues[i], lanes))
+            js = np.arange(i * lanes, (i + 1) * lanes)
+            slot[js] = -1
+            slot[js[: len(ks)]] = ks
+            js_all.append(js)
+            ks_all.append(ks + [hi - 1] * (lanes - len(ks)))  # idle: the last one
+            idle.append(js[len(ks):])
+        if not js_all:
+            return np.zeros(0, int)
+        js = np.concatenate(js_all)
+        if not state:  # the first fill: every lane of the pool, idle ones too
+            first = np.concatenate([np.asarray(k) for k in ks_all])
+            ks_full = np.full(n_dev * lanes, first[0])
+            ks_full[js] = first
+            fill(None, ks_full)
+        else:
+            fill(js, np.concatenate([np.asarray(k) for k in ks_all]))
+        carry = state["carry"]
+        carry.done[np.concatenate(idle)] = True
+        for i in range(n_dev):  # lanes of devices with no run: done
+            if not live[i]:
+                carry.done[i * lanes : (i + 1) * lanes] = True
+        return js[slot[js] >= 0]
 
     def started(js):
-        if cfg.record:
-            row = np.asarray(loop.trajectory_row(carry))
+        if cfg.record and len(js):
+            row = np.asarray(loop.trajectory_row(state["carry"]))
             for j in js:
                 traces[int(slot[j])] = [row[j : j + 1]]
 
-    def serve(carry, specs):
-        if replanner is None or not np.any(carry.replan & ~carry.done):
-            return carry, specs
-        return replanner.lanes(slot)(carry, specs)
+    def serve():
+        c = state["carry"]
+        if replanner is not None and np.any(c.replan & ~c.done):
+            replanner.lanes(slot)(c, state["specs"])  # in place
 
-    started(np.flatnonzero(slot >= 0))
-    carry, specs = serve(carry, specs)  # requests at the start (a first plan)
+    started(start_runs(range(n_dev)))
+    if not any(live):
+        return 0
+    serve()  # requests at the start (a first plan)
     steps_run = 0
     while True:
-        carry, part = advance(carry, specs, dev_maps, weights)
+        carry, part = advance(state["carry"], state["specs"], state["dev_maps"],
+                              state["weights"])  # fmt: skip
         steps_run += chunk
         yield  # the call runs; the other pool dispatches or replans meanwhile
-        carry = jax.tree.map(np.array, carry)
+        carry = state["carry"] = jax.tree.map(np.array, carry)
         busy = slot >= 0
         if part is not None:
             part = np.asarray(part)
             for j in np.flatnonzero(busy):
                 traces[int(slot[j])].append(part[j])
         finished = np.flatnonzero(busy & (carry.done | (carry.steps >= cfg.max_steps)))
-        for j in finished:
-            k = int(slot[j])
-            done[k] = (jax.tree.map(lambda a, j=j: a[j].copy(), carry),
-                       traces.pop(k, None))  # fmt: skip
+        if finished.size:
+            # elementwise of each mission's frozen carry: as at the end of the run
+            ended = jax.tree.map(lambda a, f=finished: a[f], carry)
+            met = jax.tree.map(np.asarray, loop.metrics(ended, cfg))
+            ks = slot[finished].copy()
+            done.append((ks, met))
+            if on_done is not None:
+                on_done(ks, met)
         slot[finished] = -1
-        new = list(itertools.islice(queue, len(finished)))
-        if new:
-            js = finished[: len(new)]
-            slot[js] = new
-            sp, mp, w = take(np.asarray(new))
-            for dst, src in ((specs, sp), (weights, w)) + (
-                ((maps, mp),) if mp is not maps else ()
-            ):
-                for a, b in zip(jax.tree.leaves(dst), jax.tree.leaves(src),
-                                strict=True):  # fmt: skip
-                    a[js] = b
-            if mp is not maps:
-                dev_maps = put_maps(maps)
-            fresh = jax.tree.map(np.asarray, init(specs, dev_maps))
-            for a, b in zip(jax.tree.leaves(carry), jax.tree.leaves(fresh),
-                            strict=True):  # fmt: skip
-                a[js] = b[js]
-            started(js)
-        if np.all(slot < 0):
+        js_new, ks_new = [], []
+        for j in finished.tolist():  # the run's next missions into freed lanes
+            k = next(queues[j // lanes], None)
+            if k is not None:
+                js_new.append(j)
+                ks_new.append(k)
+        if js_new:
+            slot[js_new] = ks_new
+            fill(np.asarray(js_new), ks_new)
+            started(js_new)
+        over = [i for i in range(n_dev) if live[i]
+                and not np.any(slot[i * lanes : (i + 1) * lanes] >= 0)]  # fmt: skip
+        if over:
+            started(start_runs(over))
+        if not any(live):
             return steps_run
-        carry, specs = serve(carry, specs)
+        serve()
 
 
 def simulate_list(
@@ -691,6 +795,8 @@ def simulate_list(
     mesh=None,
     block=None,
     worlds=None,
+    on_done=None,
+    slices=None,
 ):
     """:func:`simulate_flat` of missions given as lists, each with its own map and
     weight setting.
@@ -703,13 +809,30 @@ def simulate_list(
         cfg: static :class:`~jaxnav.mission.spec.MissionConfig`.
         chunk: scan steps per compiled call.
         shape: ``(rows, cols)`` of the stacked fields.
-        replanner, mesh, block: as for :func:`simulate_flat`.
+        replanner, mesh, block, on_done, slices: as for :func:`simulate_flat`; with
+            ``block`` only the lanes' maps are stacked, as missions take them.
         worlds: ``B`` :class:`~jaxnav.types.OccupancyGrid` (a sensed ``cfg`` only),
             padded to one shape (:func:`~jaxnav.maps.occupancy.stack_occupancy`).
 
     Returns:
         As :func:`simulate_flat`.
     """
+    if block is not None:  # the lanes' inputs stacked as they are filled
+        if shape is None:
+            shape = tuple(max(np.shape(c.field)[i] for c in cmaps) for i in (0, 1))
+        w_shape = None if worlds is None else tuple(
+            max(np.shape(g.cells)[i] for g in worlds) for i in (0, 1))  # fmt: skip
+
+        def take(ks):
+            ks = np.asarray(ks).tolist()
+            cm = _clearance.stack_clearance_maps([cmaps[k] for k in ks], shape)
+            world = None if worlds is None else _occupancy.stack_occupancy(
+                [worlds[k] for k in ks], w_shape)  # fmt: skip
+            sp, w = (_spec.stack_pytrees([x[k] for k in ks]) for x in (specs, weights))
+            return sp, jax.tree.map(np.asarray, (cm, world)), w
+
+        return _simulate_blocks(len(specs), take, None, cfg, chunk, replanner, mesh,
+                                block, on_done, slices)  # fmt: skip
     return simulate_flat(
         _spec.stack_pytrees(specs),
         _clearance.stack_clearance_maps(cmaps, shape),

@@ -224,8 +224,8 @@ def test_blocked_runs_give_the_same_rows_with_and_without_a_mesh():
 
 def test_a_refilled_run_gives_each_mission_the_row_it_has_alone(monkeypatch):
     # seven missions of different lengths (the three room missions, which time
-    # out, and four that start near the goal) in pools of two lanes: four start,
-    # and each freed lane takes the next mission
+    # out, and four that start near the goal) in two runs (4 + 3) on two lanes:
+    # each freed lane takes its run's next mission
     specs, cmaps, ws, cfg = _three_room_missions()
     near = [room_scenario(x=x, y=y) for x, y in ((14.0, 6.0), (12.0, 4.0),
                                                   (13.0, 8.0), (9.0, 10.0))]
@@ -241,7 +241,8 @@ def test_a_refilled_run_gives_each_mission_the_row_it_has_alone(monkeypatch):
         return advance(c, sp, maps, weights, cfg, chunk, per_robot_map)
 
     monkeypatch.setattr(batch, "_advance_flat", counted)
-    met, traj, _ = batch.simulate_list(specs, cmaps, ws, cfg, chunk=50, block=2)
+    met, traj, _ = batch.simulate_list(specs, cmaps, ws, cfg, chunk=50, block=2,
+                                       slices=[4, 3])  # fmt: skip
     computed = sum(lane_steps)  # the refilled run's lane-steps
     assert len(lane_steps) > 4  # some lanes were refilled
     # each alone, in a call of the same shape (two lanes, one idle)
@@ -254,7 +255,15 @@ def test_a_refilled_run_gives_each_mission_the_row_it_has_alone(monkeypatch):
     assert len(set(met.steps.tolist())) > 1
     # the idle-lane share replays the schedule: the lane-steps the calls computed
     done = int(np.sum(met.steps))
-    share = batch.idle_lane_share(met.steps, block=2, chunk=50)
+    share = batch.idle_lane_share(met.steps, block=2, chunk=50, slices=[4, 3])
     assert share == pytest.approx(1 - done / computed)
+    # one run of five on two lanes: the long one holds lane 0 for 3 calls, lane 1
+    # takes three short ones meanwhile, the fifth runs in call 4 (the other pool
+    # has no run)
+    assert batch.idle_lane_share([120, 10, 10, 10, 10], block=2, chunk=50,
+                                 slices=[5]) == pytest.approx(1 - 160 / (4 * 100))
+    # in blocks of two: [120, 10] 3 calls, [10, 10] 1, [10] 1 (the pools in turn)
     assert batch.idle_lane_share([120, 10, 10, 10, 10], block=2, chunk=50) == (
-        pytest.approx(1 - 160 / (4 * 2 * 50)))  # fmt: skip
+        pytest.approx(1 - 160 / (5 * 100)))  # fmt: skip
+    with pytest.raises(ValueError, match="slices"):
+        batch.idle_lane_share([1, 2, 3], block=2, chunk=50, slices=[2])

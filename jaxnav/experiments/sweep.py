@@ -3,11 +3,15 @@
 chunks.
 
 :func:`run_study` plans each scenario once per planner variant (NumPy), then runs the
-missions ``study.chunk`` at a time through :func:`jaxnav.batch.simulate_list`,
-replanning those that ask between scan chunks (:mod:`jaxnav.mission.replan`). One
-compile per DWA configuration (the robot preset's sampling and the planner's
-readings; most studies have one): the missions of a configuration run in chunks of
-the same shapes, the last one padded and the padding dropped. Output folder::
+missions through :func:`jaxnav.batch.simulate_list` and saves them ``study.chunk``
+at a time, replanning those that ask between scan chunks
+(:mod:`jaxnav.mission.replan`). One compile per DWA configuration (the robot
+preset's sampling and the planner's readings; most studies have one): on CPU the
+chunks of a configuration take turns on the devices, each on lanes refilled as
+its missions end (:func:`run_stream`), and a chunk is saved once its last mission
+has ended; elsewhere they run a chunk a call, the last one padded and the padding
+dropped.
+Output folder::
 
     study.json       the study (file text and resolved values), versions, fingerprint
                      (the folder's manifest, :func:`jaxnav.experiments.records.claim`)
@@ -16,7 +20,7 @@ the same shapes, the last one padded and the padding dropped. Output folder::
     summary.csv      per planner and weight setting: rates and means
 
 A rerun with the same study and versions skips the chunks already on disk, so an
-interrupted sweep loses at most the chunk in flight; a different study (or another
+interrupted sweep loses at most the chunks in flight; a different study (or another
 jaxnav / JAX / NumPy version) in the same folder is refused. Rows are in a fixed
 order (scenario, then planner, then weight setting) and the same inputs give the
 same table.
@@ -52,6 +56,7 @@ Scale-out, with the same study file and the same rows:
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import math
 import sys
@@ -104,6 +109,7 @@ __all__ = [
     "memory_needs",
     "missions",
     "run_chunk",
+    "run_stream",
     "run_study",
     "study_cases",
     "summarize",
@@ -369,47 +375,103 @@ def missions(study, cases=None):
 def run_chunk(rows, specs, cmaps, shape, cfg, chunk: int, cases, options, mesh=None,
               worlds=None):  # fmt: skip
     """Run one chunk of missions (``rows`` of :func:`missions`, at most ``chunk``,
-    all of one group, whose config is ``cfg``), replanning between scan chunks,
-    sharded over ``mesh`` (:func:`jaxnav.batch.local_mesh`; ``None``: one device),
-    and return its result rows (:data:`RESULT_COLUMNS`). A sensed group (``cfg.
-    sensor``) needs ``worlds`` (:func:`missions`) and runs in scan chunks of
+    all of one group, whose config is ``cfg``) and return its result rows
+    (:data:`RESULT_COLUMNS`): :func:`run_stream` of that one chunk."""
+    return run_stream([rows], specs, cmaps, shape, cfg, chunk, cases, options, mesh,
+                      worlds)[0]  # fmt: skip
+
+
+def run_stream(batches, specs, cmaps, shape, cfg, chunk: int, cases, options,
+               mesh=None, worlds=None, done=None):  # fmt: skip
+    """Run chunks of missions of one group (each a list of ``rows`` of
+    :func:`missions`, at most ``chunk``; the group's config is ``cfg``), replanning
+    between scan chunks, sharded over ``mesh`` (:func:`jaxnav.batch.local_mesh`;
+    ``None``: one device), and return each chunk's result rows
+    (:data:`RESULT_COLUMNS`). ``done(i, rows)`` is called with chunk ``i``'s rows
+    as soon as its last mission has ended. A sensed group (``cfg.sensor``) needs
+    ``worlds`` (:func:`missions`) and runs in scan chunks of
     :data:`~jaxnav.mission.chunks.SENSED_CHUNK` steps.
 
-    Every call has the same shape: on CPU the chunk runs in pools of
-    :func:`jaxnav.batch.block_size` lanes per device
-    (:func:`~jaxnav.batch.sweep_block`), refilled as missions end, so a row does
-    not depend on the device count; elsewhere the chunk is padded to ``chunk`` and
-    split over the devices.
+    On CPU each chunk is a run of :func:`jaxnav.batch.simulate_list` (``slices``)
+    on :func:`jaxnav.batch.block_size` lanes per device
+    (:func:`~jaxnav.batch.sweep_block`; every call of the study has that shape):
+    the lanes take the chunk's missions in order, a lane freed by a mission taking
+    the next one, so a chunk does not wait block by block for its slowest
+    missions, and the chunks take turns on the devices' pools as they end. A
+    chunk's lanes see only its own missions (a chunk smaller than the lanes is
+    padded with its last mission, dropped), so a row does not depend on the
+    device or process count, nor on which chunks a resumed run has left.
+    Elsewhere each chunk is padded to ``chunk`` and split over the devices.
     """
     block = sweep_block()
-    if block is not None:  # the same calls in every chunk of the study
-        block = block_size(chunk, block)
-    # fixed shapes: padded to the chunk, or on CPU to one pool (lanes of a pool
-    # that no mission is left for go idle, so more missions need no padding)
-    size = chunk if block is None else max(len(rows), block)
-    pad = rows + [rows[-1]] * (size - len(rows))  # dropped below
+    if block is None:
+        out = []
+        for i, rows in enumerate(batches):
+            pad = rows + [rows[-1]] * (chunk - len(rows))  # one shape; dropped below
+            met = _simulate(pad, specs, cmaps, shape, cfg, cases, options, mesh,
+                            worlds)  # fmt: skip
+            out.append(_result_rows(rows, metric_rows(met), cases))
+            if done is not None:
+                done(i, out[-1])
+        return out
+    block = block_size(chunk, block)  # the same lanes in every call of the study
+    # each chunk a run; one smaller than the lanes padded with its last mission
+    runs = [b + [b[-1]] * (block - len(b)) for b in batches]
+    rows = [r for b in runs for r in b]
+    where = [(i, j) for i, b in enumerate(runs) for j in range(len(b))]
+    out = [[None] * len(b) for b in batches]
+    left = [len(b) for b in batches]
+
+    def ended(ks, met):
+        for k, m in zip(ks.tolist(), metric_rows(met), strict=True):
+            i, j = where[k]
+            if j >= len(batches[i]):  # padding
+                continue
+            out[i][j] = _result_rows([rows[k]], [m], cases)[0]
+            left[i] -= 1
+            if left[i] == 0 and done is not None:
+                done(i, out[i])
+
+    _simulate(rows, specs, cmaps, shape, cfg, cases, options, mesh, worlds, block,
+              ended, [len(b) for b in runs])  # fmt: skip
+    return out
+
+
+def _simulate(rows, specs, cmaps, shape, cfg, cases, options, mesh, worlds,
+              block=None, on_done=None, slices=None):  # fmt: skip
+    """:func:`jaxnav.batch.simulate_list` of the missions ``rows``, replanned,
+    recording no trajectories; its metrics."""
     replanner = Replanner.for_batch(
-        [cases[r["case_index"]].grid for r in pad],
-        [options[r["spec"]] for r in pad],
+        [cases[r["case_index"]].grid for r in rows],
+        [options[r["spec"]] for r in rows],
         cfg,
     )
     sensed = cfg.sensor is not None
     cfg = replace(cfg, record=False)  # a sweep keeps the metrics, not the trajectories
     met, _, _ = simulate_list(
-        [specs[r["spec"]] for r in pad],
-        [cmaps[r["case_index"]] for r in pad],
-        [Weights(*(np.float32(r[f]) for f in Weights._fields)) for r in pad],
+        [specs[r["spec"]] for r in rows],
+        [cmaps[r["case_index"]] for r in rows],
+        [Weights(*(np.float32(r[f]) for f in Weights._fields)) for r in rows],
         cfg,
         chunk=SENSED_CHUNK if sensed else _SCAN_CHUNK,
         shape=shape,
         replanner=replanner,
         mesh=mesh,
         block=block,
-        worlds=[worlds[r["case_index"]] for r in pad] if sensed else None,
+        worlds=[worlds[r["case_index"]] for r in rows] if sensed else None,
+        on_done=on_done,
+        slices=slices,
     )
+    return met
+
+
+def _result_rows(rows, metrics, cases) -> list[dict]:
+    """The result rows (:data:`RESULT_COLUMNS`) of missions ``rows`` with their
+    :func:`~jaxnav.experiments.tables.metric_rows` (the BARN score where the case
+    has a reference length)."""
     study_columns = [c for c in RESULT_COLUMNS if c in rows[0]]
     out = []
-    for r, m in zip(rows, metric_rows(met), strict=False):
+    for r, m in zip(rows, metrics, strict=False):
         length = cases[r["case_index"]].barn_length
         score = (
             barn.score(m["success"], m["time_s"], length)
@@ -713,18 +775,23 @@ def _run(study, out: Path, cases, chunk: int, mesh, pid: int, n_proc: int,
         chunks += [(g, members[i : i + chunk]) for i in range(0, len(members), chunk)]
     paths = [parts.part_path(out, c) for c in range(len(chunks))]
     mine = hosts.share(len(chunks), pid, n_proc)
-    resumed = 0
+    todo = [c for c in mine if not parts.part_done(
+        paths[c], [r["mission"] for r in chunks[c][1]], fp)]  # fmt: skip
+    resumed = len(mine) - len(todo)
     desc = "sweep chunks" + (f" (process {pid})" if n_proc > 1 else "")
-    bar = tqdm(mine, desc=desc, disable=not progress, file=sys.stderr)
-    for c in bar:
-        g, chunk_rows = chunks[c]
-        if parts.part_done(paths[c], [r["mission"] for r in chunk_rows], fp):
-            resumed += 1
-            continue
-        done = run_chunk(chunk_rows, specs, cmaps, shape, cfgs[g], chunk,
-                         cases, options, mesh, worlds)  # fmt: skip
-        table = pd.DataFrame(done, columns=list(RESULT_COLUMNS))
-        parts.write_parquet(table, paths[c], fp)
+    bar = tqdm(total=len(mine), initial=resumed, desc=desc, disable=not progress,
+               file=sys.stderr)  # fmt: skip
+    # each group's chunks as one stream; a part is saved when its last mission ends
+    for g, group in itertools.groupby(todo, key=lambda c: chunks[c][0]):
+        group = list(group)
+
+        def save(i, rows, group=group):
+            table = pd.DataFrame(rows, columns=list(RESULT_COLUMNS))
+            parts.write_parquet(table, paths[group[i]], fp)
+            bar.update(1)
+
+        run_stream([chunks[c][1] for c in group], specs, cmaps, shape, cfgs[g],
+                   chunk, cases, options, mesh, worlds, done=save)  # fmt: skip
     bar.close()
     table = parts.merge(out, paths, "mission")
     summary = summarize(table)

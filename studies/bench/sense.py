@@ -7,8 +7,10 @@ Rows, all in the same run (2-core CPU figures: docs/benchmarks.md):
   ranges) and to 30 m (the whole ``range_max``), beside the bare DWA step of the
   jackal preset at the same batch (the unit the closed loop is measured in);
 * ``missions``: BARN's worlds (``../shared/data/barn``; without it, seeded random
-  worlds of the same size and cells) run as a sweep runs them (blocks of 128,
-  replanned on the host): the robot given the map (``known``), and sensed with the
+  worlds of the same size and cells) run as a sweep runs them (the worlds one
+  chunk, 128 lanes refilled as missions end, replanned on the host; ``--blocks``:
+  in blocks of 128 instead, each until its slowest mission is done, as before the
+  refill): the robot given the map (``known``), and sensed with the
   default sensor (720 beams, a scan every step) and with 180 / 360 beams and 5 Hz;
   robot-steps/s counts each mission's own steps (``sum(steps) / wall``), and the
   ratio to the known-map row is the sensing issue's target (>= 0.30); each row also
@@ -17,7 +19,7 @@ Rows, all in the same run (2-core CPU figures: docs/benchmarks.md):
 
 Each timing is the fastest of ``--repeats`` calls after one that compiles.
 
-Usage: python studies/bench/sense.py [--quick] [--json FILE] [--worlds N]
+Usage: python studies/bench/sense.py [--quick] [--json FILE] [--worlds N] [--blocks]
 """
 
 from __future__ import annotations
@@ -134,7 +136,8 @@ def _scan_rows(grid, b: int, repeats: int) -> list[dict]:
     return rows
 
 
-def _missions(grids, mode: str, beams: int, rate: float | None, repeats: int):
+def _missions(grids, mode: str, beams: int, rate: float | None, repeats: int,
+              blocks: bool = False):
     """Robot-steps/s of one BARN mission per grid (the jackal, the paper's
     weights), run as a sweep runs them."""
     robot_f = presets.JACKAL_ROBOT
@@ -201,6 +204,7 @@ def _missions(grids, mode: str, beams: int, rate: float | None, repeats: int):
             replanner=rp,
             block=batch.CPU_BLOCK,
             worlds=worlds if sensed else None,
+            slices=None if blocks else [len(specs)],
         )
         run.met = met
         return met.steps
@@ -220,6 +224,10 @@ def _missions(grids, mode: str, beams: int, rate: float | None, repeats: int):
         "success": float(np.mean(met.success)),
         "replans": int(np.sum(met.n_replans)),
         "idle_lane_share": batch.idle_lane_share(
+            met.steps, batch.CPU_BLOCK, SENSED_CHUNK if sensed else 100,
+            slices=None if blocks else [len(grids)],
+        ),
+        "idle_lane_share_blocks": batch.idle_lane_share(
             met.steps, batch.CPU_BLOCK, SENSED_CHUNK if sensed else 100
         ),
     }
@@ -231,6 +239,8 @@ def main():
     ap.add_argument("--json", metavar="FILE", help="write the rows as JSON")
     ap.add_argument("--worlds", type=int, help="missions per row (default 300)")
     ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--blocks", action="store_true",
+                    help="in blocks of 128 (no refill), as before")  # fmt: skip
     args = ap.parse_args()
     n = args.worlds or (20 if args.quick else 300)
     grids, source = _worlds(n)
@@ -245,7 +255,7 @@ def main():
             ("sensed", 180, 5.0),
         ]
     for mode, beams, rate in configs:
-        rows.append(_missions(grids, mode, beams, rate, args.repeats))
+        rows.append(_missions(grids, mode, beams, rate, args.repeats, args.blocks))
     known = next(r for r in rows if r.get("map") == "known")["robot_steps_per_s"]
     dwa = next(r for r in rows if r["row"].startswith("bare"))["robot_steps_per_s"]
     print(
@@ -271,7 +281,8 @@ def main():
             print(
                 f"missions  {what:28s} {r['robot_steps_per_s']:10.0f} robot-steps/s "
                 f"({r['vs_known']:.2f} of known; success {r['success']:.3f}, "
-                f"{r['replans']} replans, idle lanes {r['idle_lane_share']:.3f})"
+                f"{r['replans']} replans, idle lanes {r['idle_lane_share']:.3f}, "
+                f"{r['idle_lane_share_blocks']:.3f} in blocks)"
             )
     out = {
         "rows": rows,

@@ -25,7 +25,14 @@ And the speed-up of 2 devices over 1 (target on a 2-core CPU: >= 1.3x).
 ``--medium`` runs 100 of the settings (heading 10 x velocity 5 x clearance 2) on the
 same 100 scenarios, 10,000 missions, for machines where the full study takes hours.
 
-Usage: python studies/bench/sweep.py [--quick | --medium] [--json FILE] [--devices 1,2]
+``--barn DIR`` runs BARN's 50 test worlds (``DIR``: BARN's folder) x 200 weight
+settings (heading 5 x velocity 4 x clearance 5 x smooth 2), the ``jackal`` given
+the map, every aid on, 10,000 missions, and adds the cold command's missions per
+hour: from the process's start (interpreter, imports, planning, compiling, every
+chunk, the parts and the merge) to the merged table.
+
+Usage: python studies/bench/sweep.py [--quick | --medium | --barn DIR] [--json FILE]
+[--devices 1,2]
 """
 
 from __future__ import annotations
@@ -48,7 +55,10 @@ SIZES = {  # settings axes, scenarios, max_steps, chunk
                1024),
     "quick": ({"heading": 5, "velocity": 2, "clearance": 2, "smooth": 1}, 10, 200,
               100),
+    "barn": ({"heading": 5, "velocity": 4, "clearance": 5, "smooth": 2}, None, None,
+             256),
 }  # fmt: skip
+BARN_ENV = "JAXNAV_BENCH_BARN"  # the --barn folder, for the child process
 _RANGES = {  # the values of each weight axis: evenly spaced in [lo, hi]
     "heading": (0.1, 1.0),
     "velocity": (0.05, 0.25),
@@ -67,6 +77,12 @@ def study_dict(size: str) -> dict:
         lo, hi = _RANGES[name]
         values = np.linspace(lo, hi, k) if k > 1 else [0.5 * (lo + hi)]
         weights[name] = [round(float(v), 4) for v in values]
+    if size == "barn":  # BARN's 50-world protocol, its own time limit
+        suite = {"barn": {"data": os.environ[BARN_ENV], "worlds": "0:300:6",
+                          "preset": "jackal"}}  # fmt: skip
+        return {"study": {"chunk": chunk}, "suite": suite,
+                "planners": [{"name": "aids", "kind": "improved"}],
+                "weights": weights}  # fmt: skip
     return {
         "study": {"chunk": chunk, "max_steps": steps},
         "suite": {"random": {"n": n, "seed": 0}},
@@ -94,6 +110,7 @@ def child(size: str, out: str, result: str) -> None:
     t0, cpu0 = time.perf_counter(), _cpu_s()
     res = sweep.run_study(st, out, progress=False, memory_budget=None, fresh=True)
     wall, cpu = time.perf_counter() - t0, _cpu_s() - cpu0
+    table_at = time.time()  # [s] since the epoch: the cold command's end
     steps = int(res.table["steps"].sum())
     # the single batch: the first chunk again, compiled and warm
     cases = sweep.study_cases(st)
@@ -124,6 +141,7 @@ def child(size: str, out: str, result: str) -> None:
         "estimate_mb": estimate / 2**20,
         "success_rate": float(res.table["success"].mean()),
         "load_avg_15min": os.getloadavg()[2],  # other work on the machine
+        "table_at": table_at,
     }))  # fmt: skip
 
 
@@ -132,6 +150,8 @@ def main():
     ap.add_argument("--quick", action="store_true", help="200 missions (< 1 min)")
     ap.add_argument("--medium", action="store_true",
                     help="100 settings x 100 scenarios")  # fmt: skip
+    ap.add_argument("--barn", metavar="DIR",
+                    help="BARN's 50 test worlds x 200 settings, cold")  # fmt: skip
     ap.add_argument("--json", metavar="FILE", help="write the rows as JSON")
     ap.add_argument("--devices", default="1,2", help="device counts (default 1,2)")
     ap.add_argument("--child", nargs=3, metavar=("SIZE", "OUT", "RESULT"),
@@ -140,16 +160,23 @@ def main():
     if args.child:
         child(*args.child)
         return
-    size = "quick" if args.quick else "medium" if args.medium else "full"
+    size = ("barn" if args.barn else "quick" if args.quick
+            else "medium" if args.medium else "full")  # fmt: skip
+    if args.barn:
+        os.environ[BARN_ENV] = str(Path(args.barn).resolve())
     rows, tables = [], {}
     with tempfile.TemporaryDirectory() as tmp:
         for d in (int(x) for x in args.devices.split(",")):
             out, result = Path(tmp) / f"out{d}", Path(tmp) / f"r{d}.json"
             flags = f"--xla_force_host_platform_device_count={d}"
             env = {**os.environ, "JAXNAV_NO_COMPILE_CACHE": "1", "XLA_FLAGS": flags}
+            started = time.time()
             subprocess.run([sys.executable, __file__, "--child", size, str(out),
                             str(result)], env=env, check=True)  # fmt: skip
             row = json.loads(result.read_text())
+            # the cold command: from the process's start to its merged table
+            row["cold_wall_s"] = row.pop("table_at") - started
+            row["cold_missions_per_h"] = row["missions"] / row["cold_wall_s"] * 3600
             import pandas as pd
 
             tables[d] = pd.read_parquet(out / "results.parquet")
@@ -161,7 +188,7 @@ def main():
     head = (f"{'devices':>7} {'missions':>9} {'wall s':>8} {'sweep steps/s':>14} "
             f"{'batch steps/s':>14} {'sweep/batch':>11} {'vs 1 dev':>8} "
             f"{'cores busy':>10} {'peak RSS':>9} {'estimate':>9} "
-            f"{'same rows':>9}")  # fmt: skip
+            f"{'same rows':>9} {'cold missions/h':>15}")  # fmt: skip
     print(head)
     for r in rows:
         r["speedup"] = r["sweep_steps_per_s"] / base
@@ -170,7 +197,8 @@ def main():
               f"{r['sweep_over_batch']:>10.0%} {r['speedup']:>7.2f}x "
               f"{r['sweep_cores_busy']:>10.2f} "
               f"{r['peak_rss_mb']:>6.0f} MB {r['estimate_mb']:>6.0f} MB "
-              f"{str(r['table_equals_first']):>9}")  # fmt: skip
+              f"{str(r['table_equals_first']):>9} "
+              f"{r['cold_missions_per_h']:>15,.0f}")  # fmt: skip
     if args.json:
         import jax
 

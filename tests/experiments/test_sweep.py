@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from jaxnav import cli, memory
+from jaxnav import batch, cli, memory
 from jaxnav.experiments import records, study, sweep
 from jaxnav.experiments.scenario import ScenarioError, parse_scenario
 from jaxnav.maps.formats import write_movingai_map
@@ -85,11 +85,16 @@ def test_resume_recomputes_only_the_missing_chunk_and_gives_the_same_table(
     (res.out_dir / "parts" / "part-00001.parquet").unlink()
     (res.out_dir / "results.parquet").unlink()
     calls = []
-    original = sweep.run_chunk
-    monkeypatch.setattr(sweep, "run_chunk", lambda *a: calls.append(1) or original(*a))
+    original = sweep.run_stream
+
+    def counted(batches, *a, **k):
+        calls.append(len(batches))
+        return original(batches, *a, **k)
+
+    monkeypatch.setattr(sweep, "run_stream", counted)
     again = sweep.run_study(study.load_study(study_dir / "study.toml"), res.out_dir,
                             progress=False)  # fmt: skip
-    assert len(calls) == 1 and again.n_resumed == 1
+    assert calls == [1] and again.n_resumed == 1  # one stream of the one chunk
     pd.testing.assert_frame_equal(again.table, res.table)
     pd.testing.assert_frame_equal(pd.read_parquet(res.out_dir / "results.parquet"),
                                   res.table)  # fmt: skip
@@ -99,22 +104,23 @@ def test_interrupted_sweep_keeps_finished_chunks_and_resumes(
     first_run, study_dir, tmp_path, monkeypatch
 ):
     st, res = first_run
-    original = sweep.run_chunk
-    calls = []
+    original = sweep.run_stream
 
-    def fail_second(*a):
-        calls.append(1)
-        if len(calls) == 2:
-            raise KeyboardInterrupt
-        return original(*a)
+    def stop_after_first_part(batches, *a, done, **k):
+        def save_then_stop(i, rows):
+            done(i, rows)
+            raise KeyboardInterrupt  # as the first chunk is saved, the second running
 
-    monkeypatch.setattr(sweep, "run_chunk", fail_second)
+        assert len(batches) == 2  # both chunks in one stream
+        return original(batches, *a, done=save_then_stop, **k)
+
+    monkeypatch.setattr(sweep, "run_stream", stop_after_first_part)
     with pytest.raises(KeyboardInterrupt):
         sweep.run_study(st, tmp_path / "out", progress=False)
     files = sorted(p.name for p in (tmp_path / "out").rglob("*") if p.is_file())
     # no temporaries, no table, no lock file (its holder removed it as it left)
     assert files == ["part-00000.parquet", "study.json"]
-    monkeypatch.setattr(sweep, "run_chunk", original)
+    monkeypatch.setattr(sweep, "run_stream", original)
     done = sweep.run_study(st, tmp_path / "out", progress=False)
     assert done.n_resumed == 1
     pd.testing.assert_frame_equal(done.table, res.table)  # same inputs, same rows
@@ -213,11 +219,11 @@ def test_chunks_are_never_larger_than_the_missions(first_run, tmp_path, monkeypa
     big = dataclasses.replace(st, chunk=200_000)
     calls = []
 
-    def record(rows, specs, cmaps, shape, cfg, chunk, *rest):
-        calls.append((len(rows), chunk))
+    def record(batches, specs, cmaps, shape, cfg, chunk, *rest, **kw):
+        calls.extend((len(rows), chunk) for rows in batches)
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(sweep, "run_chunk", record)
+    monkeypatch.setattr(sweep, "run_stream", record)
     with pytest.raises(KeyboardInterrupt):
         sweep.run_study(big, tmp_path / "out", progress=False)
     assert calls == [(16, 16)]
@@ -267,3 +273,28 @@ def test_two_concurrent_sweeps_into_one_folder_both_finish(tmp_path):
     assert table["mission"].tolist() == [0, 1, 2]
     leftovers = [p.name for p in (tmp_path / "out").rglob(".*") if p.is_file()]
     assert leftovers == []  # no temporaries, no lock file
+
+
+def test_a_stream_of_chunks_gives_each_chunk_the_rows_it_has_alone(
+    first_run, monkeypatch
+):
+    # on 4 lanes: each chunk of 8 missions refills them as its missions end, and
+    # the two chunks take turns on the two pools; each sees only its own missions
+    st, res = first_run
+    monkeypatch.setattr(batch, "CPU_BLOCK", 4)
+    rows, specs, cmaps, cfgs, options, worlds = sweep.missions(st)
+    cases = sweep.study_cases(st)
+    shape = cmaps[0].field.shape
+    args = (specs, cmaps, shape, cfgs[0], 8, cases, options, None, worlds)
+    saved = []
+    both = sweep.run_stream([rows[:8], rows[8:]], *args,
+                            done=lambda i, r: saved.append(i))  # fmt: skip
+    assert sorted(saved) == [0, 1]
+    for i, lo in enumerate((0, 8)):
+        alone = sweep.run_chunk(rows[lo : lo + 8], *args)
+        pd.testing.assert_frame_equal(pd.DataFrame(both[i]), pd.DataFrame(alone))
+    # and the rows of the default lanes (the first run) within float32 rounding
+    streamed = pd.DataFrame(both[0] + both[1])
+    np.testing.assert_allclose(streamed["path_length"], res.table["path_length"],
+                               rtol=1e-5)  # fmt: skip
+    assert list(streamed["reason"]) == list(res.table["reason"])

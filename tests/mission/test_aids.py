@@ -138,13 +138,15 @@ def test_batched_missions_equal_single_missions_with_replanning_on(detour):
         for a, b in zip(jax.tree.leaves(alone[0]), jax.tree.leaves(b_met),
                         strict=True):  # fmt: skip
             np.testing.assert_array_equal(a, b[lo:hi])
-    # refilled: five missions in two pools of two lanes, the fifth taking the lane
-    # the first freed; each row and each mission's replanning events as alone
+    # refilled: five missions in runs of three and two on two lanes, the third
+    # taking the lane the first freed; each row and each mission's replanning
+    # events as alone
     order = [0, 1, 2, 0, 2]
     pick = [[x[k] for k in order] for x in (specs, cmaps, weights, grids, options)]
     rp = Replanner.for_batch(pick[3], pick[4], cfg)
     r_met, r_traj, _ = batch.simulate_list(*pick[:3], cfg, chunk=200, replanner=rp,
-                                           block=2, shape=shape)  # fmt: skip
+                                           block=2, shape=shape,
+                                           slices=[3, 2])  # fmt: skip
     for i, k in enumerate(order):
         alone = (b_met, b_traj)
         np.testing.assert_array_equal(r_traj[i], alone[1][k])
