@@ -88,6 +88,7 @@ __all__ = [
     "local_mesh",
     "padded_size",
     "CPU_BLOCK",
+    "REFILL",
     "block_size",
     "idle_lane_share",
     "sweep_block",
@@ -110,6 +111,8 @@ _MIN_PER_DEVICE = 2
 # 128 and 512 took 9.3, 9.2 and 9.1 s; each call stops when its own missions are
 # done. Changing it changes results' last bits, so sweeps record it.
 CPU_BLOCK = 128
+# missions initialized together when freed lanes are refilled (one compiled shape)
+REFILL = 4
 
 
 def _one(states, targets, obstacles, cmap, weights, robot, cfg, with_info):
@@ -610,10 +613,14 @@ def _simulate_blocks(n: int, take, shared, cfg, chunk, replanner, mesh, block,
     runs = iter(zip(bounds[:-1].tolist(), bounds[1:].tolist(), strict=True))
     n_dev = 1 if mesh is None else mesh.size
     init, advance, put_maps = _lane_calls(cfg, chunk, per_robot_map, mesh)
+
+    def init_narrow(sp, mp):  # on one device, shared maps or the missions' own
+        return _init_flat(sp, mp if per_robot_map else shared, cfg, per_robot_map)
+
     done: list = []  # per call that ended missions: (their indices, their metrics)
     traces: dict = {}  # mission -> its trajectory rows (cfg.record)
-    pools = [_pool(runs, take, lanes, n_dev, init, advance, put_maps, cfg, chunk,
-                   replanner, done, traces, on_done)
+    pools = [_pool(runs, take, lanes, n_dev, init, init_narrow, advance, put_maps,
+                   cfg, chunk, replanner, done, traces, on_done)
              for _ in range(IN_FLIGHT)]  # fmt: skip
     steps_run = max(run_together(pools))
     order = np.argsort(np.concatenate([ks for ks, _ in done]), kind="stable")
@@ -654,8 +661,8 @@ def _lane_calls(cfg, chunk: int, per_robot_map: bool, mesh):
     return init, advance, lambda m: jax.device_put(m, map_shard)
 
 
-def _pool(runs, take, lanes: int, n_dev: int, init, advance, put_maps, cfg,
-          chunk: int, replanner, done, traces, on_done=None):  # fmt: skip
+def _pool(runs, take, lanes: int, n_dev: int, init, init_narrow, advance, put_maps,
+          cfg, chunk: int, replanner, done, traces, on_done=None):  # fmt: skip
     """One pool of ``lanes`` missions on each of ``n_dev`` devices as a run for
     :func:`~jaxnav.mission.chunks.run_together` (a generator that returns the steps
     it ran).
@@ -667,33 +674,55 @@ def _pool(runs, take, lanes: int, n_dev: int, init, advance, put_maps, cfg,
     trajectory rows stay in ``traces``; then ``on_done``) and the run's next
     missions into the freed lanes; a device whose run is over takes the next run
     into all its lanes (the lanes no mission is left for hold the run's last
-    mission, done from the start). Initial carries come from one ``init`` of the
-    whole pool, so every call has one shape. Then it serves the replanning
-    requests. It ends when no device has a run left.
+    mission, done from the start). A run's first missions get their initial carries
+    from one ``init`` of the whole pool, a refilled lane from ``init_narrow`` of
+    :data:`REFILL` missions (one shape each: the sensed robot's first scan costs a
+    few robots', not the pool's, and a mission's carry does not depend on how many
+    lanes were freed with it). Then it serves the replanning requests. It ends when
+    no device has a run left.
     """
     slot = np.full(n_dev * lanes, -1)  # the mission in each lane (-1: idle)
     queues = [iter(())] * n_dev  # each device's run: the missions it has not begun
     live = [False] * n_dev  # whether the device holds a run
     state = {}
 
-    def fill(js, ks):  # missions ks into lanes js: inputs and initial carries
+    def put(js, sp, mp, w):  # inputs of missions into lanes js
+        for dst, src in ((state["specs"], sp), (state["weights"], w)) + (
+            ((state["maps"], mp),) if mp is not state["maps"] else ()
+        ):
+            for a, b in zip(jax.tree.leaves(dst), jax.tree.leaves(src), strict=True):
+                a[js] = b[: len(js)]
+
+    def set_carry(js, fresh):
+        for a, b in zip(jax.tree.leaves(state["carry"]), jax.tree.leaves(fresh),
+                        strict=True):  # fmt: skip
+            a[js] = b
+
+    def fill(js, ks):  # a run's missions ks into lanes js: inputs, initial carries
         sp, mp, w = take(np.asarray(ks))
         if not state:
             state.update(specs=sp, maps=mp, weights=w)
             state["dev_maps"] = put_maps(mp)
             state["carry"] = jax.tree.map(np.array, init(sp, state["dev_maps"]))
             return
-        for dst, src in ((state["specs"], sp), (state["weights"], w)) + (
-            ((state["maps"], mp),) if mp is not state["maps"] else ()
-        ):
-            for a, b in zip(jax.tree.leaves(dst), jax.tree.leaves(src), strict=True):
-                a[js] = b
+        put(js, sp, mp, w)
         if mp is not state["maps"]:
             state["dev_maps"] = put_maps(state["maps"])
         fresh = jax.tree.map(np.asarray, init(state["specs"], state["dev_maps"]))
-        for a, b in zip(jax.tree.leaves(state["carry"]), jax.tree.leaves(fresh),
-                        strict=True):  # fmt: skip
-            a[js] = b[js]
+        set_carry(js, jax.tree.map(lambda b: b[js], fresh))
+
+    def refill(js, ks):  # missions ks into freed lanes js, initialized REFILL at once
+        changed = False
+        for g in range(0, len(ks), REFILL):
+            kg, jg = ks[g : g + REFILL], js[g : g + REFILL]
+            sp, mp, w = take(np.asarray(kg + [kg[-1]] * (REFILL - len(kg))))
+            put(jg, sp, mp, w)
+            changed |= mp is not state["maps"]
+            fresh = jax.tree.map(np.asarray, init_narrow(sp, mp))
+            n = len(kg)
+            set_carry(jg, jax.tree.map(lambda b, n=n: b[:n], fresh))
+        if changed:
+            state["dev_maps"] = put_maps(state["maps"])
 
     def start_runs(devices):  # a new run on each of these devices (all lanes)
         js_all, ks_all, idle = [], [], []
@@ -757,9 +786,10 @@ def _pool(runs, take, lanes: int, n_dev: int, init, advance, put_maps, cfg,
                 traces[int(slot[j])].append(part[j])
         finished = np.flatnonzero(busy & (carry.done | (carry.steps >= cfg.max_steps)))
         if finished.size:
-            # elementwise of each mission's frozen carry: as at the end of the run
-            ended = jax.tree.map(lambda a, f=finished: a[f], carry)
-            met = jax.tree.map(np.asarray, loop.metrics(ended, cfg))
+            # elementwise of each mission's frozen carry, as at the end of the run;
+            # of the whole pool, so that eager JAX compiles its ops for one shape
+            met = jax.tree.map(lambda a, f=finished: np.asarray(a)[f],
+                               loop.metrics(carry, cfg))  # fmt: skip
             ks = slot[finished].copy()
             done.append((ks, met))
             if on_done is not None:
@@ -773,7 +803,7 @@ def _pool(runs, take, lanes: int, n_dev: int, init, advance, put_maps, cfg,
                 ks_new.append(k)
         if js_new:
             slot[js_new] = ks_new
-            fill(np.asarray(js_new), ks_new)
+            refill(np.asarray(js_new), ks_new)
             started(js_new)
         over = [i for i in range(n_dev) if live[i]
                 and not np.any(slot[i * lanes : (i + 1) * lanes] >= 0)]  # fmt: skip

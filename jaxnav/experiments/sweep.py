@@ -422,6 +422,8 @@ def run_stream(batches, specs, cmaps, shape, cfg, chunk: int, cases, options,
     out = [[None] * len(b) for b in batches]
     left = [len(b) for b in batches]
 
+    replanner = _replanner(rows, cases, options, cfg)
+
     def ended(ks, met):
         for k, m in zip(ks.tolist(), metric_rows(met), strict=True):
             i, j = where[k]
@@ -429,23 +431,33 @@ def run_stream(batches, specs, cmaps, shape, cfg, chunk: int, cases, options,
                 continue
             out[i][j] = _result_rows([rows[k]], [m], cases)[0]
             left[i] -= 1
-            if left[i] == 0 and done is not None:
-                done(i, out[i])
+            if left[i] == 0:
+                # its memory of plans, as a chunk's own replanner's, ends with it
+                replanner.forget()
+                if done is not None:
+                    done(i, out[i])
 
     _simulate(rows, specs, cmaps, shape, cfg, cases, options, mesh, worlds, block,
-              ended, [len(b) for b in runs])  # fmt: skip
+              ended, [len(b) for b in runs], replanner)  # fmt: skip
     return out
 
 
-def _simulate(rows, specs, cmaps, shape, cfg, cases, options, mesh, worlds,
-              block=None, on_done=None, slices=None):  # fmt: skip
-    """:func:`jaxnav.batch.simulate_list` of the missions ``rows``, replanned,
-    recording no trajectories; its metrics."""
-    replanner = Replanner.for_batch(
+def _replanner(rows, cases, options, cfg) -> Replanner:
+    """The replanner of missions ``rows``."""
+    return Replanner.for_batch(
         [cases[r["case_index"]].grid for r in rows],
         [options[r["spec"]] for r in rows],
         cfg,
     )
+
+
+def _simulate(rows, specs, cmaps, shape, cfg, cases, options, mesh, worlds,
+              block=None, on_done=None, slices=None, replanner=None):  # fmt: skip
+    """:func:`jaxnav.batch.simulate_list` of the missions ``rows``, replanned
+    (by ``replanner``, default a new one), recording no trajectories; its
+    metrics."""
+    if replanner is None:
+        replanner = _replanner(rows, cases, options, cfg)
     sensed = cfg.sensor is not None
     cfg = replace(cfg, record=False)  # a sweep keeps the metrics, not the trajectories
     met, _, _ = simulate_list(

@@ -104,6 +104,14 @@ class Replanner:
             sensed=cfg.sensor is not None,
         )
 
+    def forget(self) -> None:
+        """Drop the results it remembers (shared with its lanes), to bound its
+        memory over a long run; later requests give the same plans, searched
+        again."""
+        self.plans.cache_clear()
+        self.clearances.cache_clear()
+        self.known_maps.clear()
+
     def lanes(self, index) -> Replanner:
         """The replanner of a call whose ``j``-th mission is mission ``index[j]``
         of the batch (a refilled run's lanes, :func:`jaxnav.batch.simulate_flat`

@@ -85,3 +85,8 @@ def test_a_pools_lanes_share_the_replanners_memory(asked):
     np.testing.assert_array_equal(sub[1].keys.xy[0], full.keys.xy[2])
     np.testing.assert_array_equal(sub[1].keys.xy[2], full.keys.xy[1])
     assert sub[0].replan[1] and not sub[0].replan[0]  # the idle lane is not served
+    rp.forget()  # what it remembers is dropped; a request gets the same plan again
+    assert rp.plans.cache_info().currsize == 0 == lanes.plans.cache_info().currsize
+    _, again = rp(jax.tree.map(np.array, carry), jax.tree.map(np.array, specs))
+    np.testing.assert_array_equal(again.keys.xy, full.keys.xy)
+    assert rp.plans.cache_info().misses == 3  # searched again (its counts restart)
