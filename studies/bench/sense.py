@@ -8,7 +8,8 @@ Rows, all in the same run (2-core CPU figures: docs/benchmarks.md):
   jackal preset at the same batch (the unit the closed loop is measured in);
 * ``missions``: BARN's worlds (``../shared/data/barn``; without it, seeded random
   worlds of the same size and cells) run as a sweep runs them (the worlds one
-  chunk, 128 lanes refilled as missions end, replanned on the host; ``--blocks``:
+  chunk, 128 lanes refilled as missions end, replanned on the host; ``--runs N``:
+  in N chunks, which take turns on the two pools; ``--blocks``:
   in blocks of 128 instead, each until its slowest mission is done, as before the
   refill): the robot given the map (``known``), and sensed with the
   default sensor (720 beams, a scan every step) and with 180 / 360 beams and 5 Hz;
@@ -19,7 +20,8 @@ Rows, all in the same run (2-core CPU figures: docs/benchmarks.md):
 
 Each timing is the fastest of ``--repeats`` calls after one that compiles.
 
-Usage: python studies/bench/sense.py [--quick] [--json FILE] [--worlds N] [--blocks]
+Usage: python studies/bench/sense.py [--quick] [--json FILE] [--worlds N] [--runs N]
+[--blocks]
 """
 
 from __future__ import annotations
@@ -136,8 +138,13 @@ def _scan_rows(grid, b: int, repeats: int) -> list[dict]:
     return rows
 
 
+def _split(n: int, runs: int) -> list[int]:
+    """``n`` missions in ``runs`` runs of (nearly) equal length."""
+    return [len(r) for r in np.array_split(np.arange(n), runs) if len(r)]
+
+
 def _missions(grids, mode: str, beams: int, rate: float | None, repeats: int,
-              blocks: bool = False):
+              blocks: bool = False, runs: int = 1):
     """Robot-steps/s of one BARN mission per grid (the jackal, the paper's
     weights), run as a sweep runs them."""
     robot_f = presets.JACKAL_ROBOT
@@ -204,7 +211,7 @@ def _missions(grids, mode: str, beams: int, rate: float | None, repeats: int,
             replanner=rp,
             block=batch.CPU_BLOCK,
             worlds=worlds if sensed else None,
-            slices=None if blocks else [len(specs)],
+            slices=None if blocks else _split(len(specs), runs),
         )
         run.met = met
         return met.steps
@@ -225,7 +232,7 @@ def _missions(grids, mode: str, beams: int, rate: float | None, repeats: int,
         "replans": int(np.sum(met.n_replans)),
         "idle_lane_share": batch.idle_lane_share(
             met.steps, batch.CPU_BLOCK, SENSED_CHUNK if sensed else 100,
-            slices=None if blocks else [len(grids)],
+            slices=None if blocks else _split(len(grids), runs),
         ),
         "idle_lane_share_blocks": batch.idle_lane_share(
             met.steps, batch.CPU_BLOCK, SENSED_CHUNK if sensed else 100
@@ -239,6 +246,8 @@ def main():
     ap.add_argument("--json", metavar="FILE", help="write the rows as JSON")
     ap.add_argument("--worlds", type=int, help="missions per row (default 300)")
     ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--runs", type=int, default=1,
+                    help="the worlds in this many refilled runs (chunks)")  # fmt: skip
     ap.add_argument("--blocks", action="store_true",
                     help="in blocks of 128 (no refill), as before")  # fmt: skip
     args = ap.parse_args()
@@ -255,7 +264,8 @@ def main():
             ("sensed", 180, 5.0),
         ]
     for mode, beams, rate in configs:
-        rows.append(_missions(grids, mode, beams, rate, args.repeats, args.blocks))
+        rows.append(_missions(grids, mode, beams, rate, args.repeats, args.blocks,
+                              args.runs))
     known = next(r for r in rows if r.get("map") == "known")["robot_steps_per_s"]
     dwa = next(r for r in rows if r["row"].startswith("bare"))["robot_steps_per_s"]
     print(
