@@ -154,9 +154,11 @@ BARN_ROBOTS = {"jackal": JACKAL_ROBOT, "jackal_fast": JACKAL_FAST_ROBOT}
 # steps (2-core CPU, JAX 0.10.2) was 704 / 781 / 824 / 1,258 MiB at chunks of 16 /
 # 64 / 256 / 1,024 against memory_needs' 655 / 685 / 805 / 1,285 MiB without it:
 # the per-mission slope holds (0.57 measured, 0.63 MiB modelled), the offset not.
-# The offset varies by machine: a 6-mission sweep peaked at 707 MiB here and at
-# 818 MiB on the CI machine, so it is set with room above both.
-SWEEP_RUNTIME = 256 * memory.MiB
+# The offset varies by machine and over time: a 6-mission sweep peaked at 707 MiB
+# here and at 818 MiB on the CI machine, and later at 889-930 MiB here (the code
+# before and after the refilled lanes alike, against 897 MiB modelled with 256 MiB
+# here), so it is set with room above all of them.
+SWEEP_RUNTIME = 384 * memory.MiB
 
 
 @dataclass(frozen=True)
