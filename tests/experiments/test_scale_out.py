@@ -34,9 +34,9 @@ smooth = [0.0, 0.2, 0.4]
 """
 
 
-def _write_study(folder, chunk=4, smooth=(0.0, 0.2, 0.4)):
+def _write_study(folder, chunk=4, smooth=(0.0, 0.2, 0.4), max_time=5.0):
     folder.mkdir(parents=True, exist_ok=True)
-    room = toml_room().replace("max_time = 30.0", "max_time = 5.0")
+    room = toml_room().replace("max_time = 30.0", f"max_time = {max_time}")
     (folder / "room.toml").write_text(room, encoding="utf-8")
     text = STUDY.replace("chunk = 4", f"chunk = {chunk}")
     text = text.replace("[0.0, 0.2, 0.4]", "[" + ", ".join(map(str, smooth)) + "]")
@@ -128,8 +128,14 @@ def test_chunks_are_shared_round_robin():
 def test_a_killed_process_loses_only_its_chunk_and_the_rerun_has_every_row_once(
     tmp_path,
 ):
-    _write_study(tmp_path, chunk=2, smooth=(0.0, 0.1, 0.2, 0.3, 0.4, 0.5))
-    single = _single(tmp_path)
+    # 12 chunks of 2 missions of up to 300 steps: a process's chunks take turns on
+    # its two pools, so when its first part is saved most of its chunks are left.
+    # The reference is the same team uninterrupted (at 2 lanes a device, 1 and 2
+    # devices differ in min_clearance's last bits, before the refilled lanes too)
+    _write_study(tmp_path, chunk=2, smooth=tuple(0.05 * k for k in range(12)),
+                 max_time=30.0)  # fmt: skip
+    _finish(_team(tmp_path, "ref", _free_port()))
+    single = pd.read_parquet(tmp_path / "ref/results.parquet")
     parts = tmp_path / "two" / "parts"
     runs = _team(tmp_path, "two", _free_port(), env_extra={
         hosts.HEARTBEAT_ENV: "5"})  # fmt: skip
@@ -142,12 +148,12 @@ def test_a_killed_process_loses_only_its_chunk_and_the_rerun_has_every_row_once(
     runs[0].communicate(timeout=300)  # stopped by JAX's coordination service
     assert runs[0].returncode != 0 and not (tmp_path / "two/results.parquet").exists()
     done = sorted(p.name for p in parts.glob("part-*.parquet"))
-    assert "part-00001.parquet" in done and len(done) < 6
+    assert "part-00001.parquet" in done and len(done) < 12
     outs = _finish(_team(tmp_path, "two", _free_port()))
     resumed = sum(int(re.search(r"\((\d+) resumed\)", o).group(1)) for o in outs)
     assert resumed == len(done)
     table = pd.read_parquet(tmp_path / "two/results.parquet")
-    assert table["mission"].tolist() == list(range(12))  # every row exactly once
+    assert table["mission"].tolist() == list(range(24))  # every row exactly once
     pd.testing.assert_frame_equal(table, single, check_exact=True)
 
 
