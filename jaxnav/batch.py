@@ -353,33 +353,17 @@ def simulate_flat(
     return _simulate_one(specs, maps, weights, cfg, per_robot_map, chunk, replanner)
 
 
-def _simulate_one(specs, maps, weights, cfg, per_robot_map, chunk, replanner,
-                  size=None):  # fmt: skip
-    """:func:`simulate_flat` on one device, unsharded, in one call (of ``size``
-    missions: ``B`` padded with missions done from the start; default ``B``)."""
-    run = _one_run(specs, maps, weights, cfg, per_robot_map, chunk, replanner, size)
-    return run_together([run])[0]
-
-
-def _one_run(specs, maps, weights, cfg, per_robot_map, chunk, replanner, size):
-    """:func:`_simulate_one` as a run for :func:`~jaxnav.mission.chunks.
-    run_together` (a generator that returns its result)."""
-    n = int(np.shape(specs.goal)[0])
-    n_pad = 0 if size is None else size - n
-    if n_pad:
-        specs, maps, weights = _pad_batch(specs, maps, weights, n_pad, per_robot_map)
+def _simulate_one(specs, maps, weights, cfg, per_robot_map, chunk, replanner):
+    """:func:`simulate_flat` on one device, unsharded, in one call."""
     carry = _init_flat(specs, maps, cfg, per_robot_map)
-    if n_pad:
-        carry = _done_from(carry, n)
     first = np.asarray(loop.trajectory_row(carry))[:, None] if cfg.record else None
 
     def advance(c, sp):
         return _advance_flat(c, sp, maps, weights, cfg, chunk, per_robot_map)
 
-    carry, rows, steps_run = yield from chunk_steps(
-        advance, carry, specs, cfg.max_steps, chunk, replanner
-    )
-    return _finish(carry, [first, *rows], cfg, steps_run, n)
+    run = chunk_steps(advance, carry, specs, cfg.max_steps, chunk, replanner)
+    carry, rows, steps_run = run_together([run])[0]
+    return _finish(carry, [first, *rows], cfg, steps_run)
 
 
 def _finish(carry, rows, cfg, steps_run, n=None):
@@ -389,11 +373,16 @@ def _finish(carry, rows, cfg, steps_run, n=None):
     if not cfg.record:
         width = len(loop.TRAJECTORY_COLUMNS)
         return met, np.zeros((met.steps.shape[0], 0, width), np.float32), steps_run
-    traj = np.concatenate(rows, axis=1)[:n, : cfg.max_steps + 1]
-    if traj.shape[1] < cfg.max_steps + 1:  # stopped early: repeat the final rows
-        tail = np.repeat(traj[:, -1:], cfg.max_steps + 1 - traj.shape[1], axis=1)
-        traj = np.concatenate([traj, tail], axis=1)
+    traj = _fit_rows(np.concatenate(rows, axis=1)[:n], cfg.max_steps + 1)
     return met, traj, steps_run
+
+
+def _fit_rows(traj: np.ndarray, length: int) -> np.ndarray:
+    """Trajectory rows f32[..., t, 6] as f32[..., length, 6]: cut, or, where the
+    run stopped early, the final row repeated (a done mission's carry is frozen)."""
+    traj = traj[..., :length, :]
+    tail = np.repeat(traj[..., -1:, :], length - traj.shape[-2], axis=-2)
+    return np.concatenate([traj, tail], axis=-2)
 
 
 # -------------------------------------------------------------------- sharding
@@ -628,15 +617,9 @@ def _simulate_blocks(n: int, take, shared, cfg, chunk, replanner, mesh, block,
     width = len(loop.TRAJECTORY_COLUMNS)
     if not cfg.record:
         return met, np.zeros((n, 0, width), np.float32), steps_run
-    traj = np.stack([_rows_to(traces[k], cfg.max_steps + 1) for k in range(n)])
+    traj = np.stack([_fit_rows(np.concatenate(traces[k]), cfg.max_steps + 1)
+                     for k in range(n)])  # fmt: skip
     return met, traj, steps_run
-
-
-def _rows_to(rows: list, length: int) -> np.ndarray:
-    """One mission's trajectory rows (f32[t_i, 6] pieces) as f32[length, 6]: cut,
-    or, when it stopped early, its final row repeated (its carry is frozen)."""
-    traj = np.concatenate(rows)[:length]
-    return np.concatenate([traj, np.repeat(traj[-1:], length - len(traj), 0)])
 
 
 def _lane_calls(cfg, chunk: int, per_robot_map: bool, mesh):
