@@ -13,6 +13,22 @@ os.environ.setdefault("JAXNAV_NO_COMPILE_CACHE", "1")  # tests never use the cac
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 
+TESTS = Path(__file__).resolve().parent
+# folders whose modules share compiled functions (the tuner's mission losses): one
+# xdist worker runs them all, so they compile once
+SHARED_WORKER = ("tune",)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Each test module is one unit of work for pytest-xdist (``--dist loadgroup``),
+    as ``--dist loadfile`` would make it, except that the modules of a
+    :data:`SHARED_WORKER` folder are one unit together."""
+    for item in items:
+        rel = item.path.resolve().relative_to(TESTS)
+        group = rel.parts[0] if rel.parts[0] in SHARED_WORKER else rel.as_posix()
+        item.add_marker(pytest.mark.xdist_group(group))
+
+
 @pytest.fixture(scope="session")
 def shared_data() -> Path:
     """../shared/data, or skip the test when it is absent."""

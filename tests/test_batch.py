@@ -207,6 +207,7 @@ def test_a_sharded_batch_equals_the_unsharded_one_and_padding_changes_no_row():
         2, 4, 8, 32, 512]  # fmt: skip
 
 
+@pytest.mark.slow  # ~1 min: 1,000 missions, blocked, on 1 and 2 devices
 def test_blocked_runs_give_the_same_rows_with_and_without_a_mesh():
     # three missions in blocks of two: a call of missions 0-1, then one of mission 2
     # and a padding mission done from the start; the same shapes on and off the mesh

@@ -38,6 +38,7 @@ def test_worlds_take_a_range_or_a_list_and_bad_ones_name_the_key():
         parse_study({"suite": {"barn": {"data": "/nope"}}}, "barn.toml")
 
 
+@pytest.mark.slow  # ~20 s: a BARN sweep, compiled
 def test_a_barn_sweep_applies_the_protocol_and_scores_each_run(tmp_path):
     res = run_study(_study(worlds=[0, 2]), tmp_path / "out", progress=False)
     table = res.table

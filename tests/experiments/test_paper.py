@@ -34,6 +34,7 @@ def quick_run(tmp_path_factory):
     return folder, paper.reproduce(folder, quick=True, progress=False)
 
 
+@pytest.mark.slow  # the reduced reproduce run (~2 min, most of it compiling)
 def test_reproduce_quick_writes_all_files(quick_run):
     tmp_path, result = quick_run
     expected = {"tables.csv", "fig4.png", "fig5.png", "fig6.png", "fig7.png",

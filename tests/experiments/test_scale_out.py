@@ -99,6 +99,7 @@ def one_device(tmp_path_factory):
     return folder, _single(folder)
 
 
+@pytest.mark.slow  # ~45 s with the one-device sweep it compares with
 def test_four_devices_give_the_rows_of_one_bit_for_bit(one_device):
     folder, table = one_device
     (out,) = _finish([_sweep(folder, "four", 4)])
@@ -108,6 +109,7 @@ def test_four_devices_give_the_rows_of_one_bit_for_bit(one_device):
                                   table, check_exact=True)  # fmt: skip
 
 
+@pytest.mark.slow  # ~40 s: two sweep processes, each compiling
 def test_two_processes_give_the_table_of_one(one_device):
     folder, table = one_device
     outs = _finish(_team(folder, "two", _free_port()))
@@ -157,6 +159,7 @@ def test_a_killed_process_loses_only_its_chunk_and_the_rerun_has_every_row_once(
     pd.testing.assert_frame_equal(table, single, check_exact=True)
 
 
+@pytest.mark.slow  # ~25 s: sweep processes whose peak memory is measured
 def test_the_memory_budget_sizes_the_chunk_and_bounds_the_peak(tmp_path):
     path = _write_study(tmp_path, chunk=64)
     st = study.load_study(path)

@@ -253,6 +253,7 @@ def test_a_busy_folder_waits_or_fails_in_one_line(first_run, study_dir, capsys):
     assert cli.main(argv) == 0  # the lock is free again
 
 
+@pytest.mark.slow  # ~25 s: two sweep processes, each compiling
 def test_two_concurrent_sweeps_into_one_folder_both_finish(tmp_path):
     (tmp_path / "room.toml").write_text(
         toml_room().replace("max_time = 30.0", "max_time = 3.0"), encoding="utf-8"
@@ -275,6 +276,7 @@ def test_two_concurrent_sweeps_into_one_folder_both_finish(tmp_path):
     assert leftovers == []  # no temporaries, no lock file
 
 
+@pytest.mark.slow  # ~20 s: a stream of chunks and each chunk alone
 def test_a_stream_of_chunks_gives_each_chunk_the_rows_it_has_alone(
     first_run, monkeypatch
 ):

@@ -105,6 +105,7 @@ def test_the_judge_reads_the_true_map(runs):
     assert np.hypot(*(xy[-1] - np.asarray(sc.goal))) <= sc.goal_tolerance + 1e-6
 
 
+@pytest.mark.slow  # ~25 s: a sensed sweep compiled beside the single missions
 def test_a_sensed_sweep_gives_the_single_missions_rows(runs, tmp_path):
     import json
 

@@ -301,6 +301,7 @@ def _check_scen(map_path, scen_path, problems, abs_tol=0.0, rel_tol=0.0):
     assert not bad, f"{scen_path.name}: {len(bad)} mismatches, e.g. {bad[:3]}"
 
 
+@pytest.mark.slow  # ~15 s: 910 problems (arena's 160 stay in the main suite)
 def test_arena2_every_problem_matches_optimal(shared_data):
     scen = shared_data / "movingai/dao/arena2.map.scen"
     problems = read_scen(scen)
@@ -308,7 +309,10 @@ def test_arena2_every_problem_matches_optimal(shared_data):
     _check_scen(shared_data / "movingai/dao/arena2.map", scen, problems, abs_tol=1e-6)
 
 
-@pytest.mark.parametrize(("map_name", "count"), [("arena", 160), ("arena2", 929)])
+@pytest.mark.parametrize(
+    ("map_name", "count"),
+    [("arena", 160), pytest.param("arena2", 929, marks=pytest.mark.slow)],  # ~17 s
+)
 def test_legacy_arena_scen_matches_optimal(shared_data, map_name, count):
     scen = shared_data / f"movingai/dao_legacy_scen/{map_name}.map.scen"
     problems = read_scen(scen)

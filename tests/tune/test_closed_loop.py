@@ -78,6 +78,7 @@ def test_gradient_is_finite_at_the_temperature_limits(temperature):
     assert np.all(np.isfinite(res.terms))
 
 
+@pytest.mark.slow  # ~45 s: two compiled mission losses and their gradients
 def test_scale_of_the_weights_does_not_change_the_loss():
     # the softmax temperature is in units of the scores' spread: only ratios count
     g = room_group()
