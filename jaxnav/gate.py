@@ -10,7 +10,8 @@ batching rule here instead
 * with ``share``, where it holds for at most ``ceil(share B)`` of the ``B`` robots,
   gathers those robots' arguments, runs the vmapped ``fn`` on them alone and
   scatters the results back (work that one robot in a few needs, such as an
-  evasion search, then costs a few robots' worth, not the batch's);
+  evasion search, then costs a few robots' worth, not the batch's); with several
+  shares, on the smallest that holds them all (each is one compiled branch);
 * else runs the vmapped ``fn`` on the whole batch;
 
 and keeps ``default`` for the robots where the predicate does not hold. Each robot
@@ -30,6 +31,7 @@ import math
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax import lax
 from jax.custom_batching import custom_vmap
 
@@ -48,9 +50,11 @@ def when(pred, fn, default, *args, share: float | None = None):
         args: ``fn``'s arguments (pytrees of arrays).
         share: in (0, 1]: a batch in which ``pred`` holds for at most this share
             of its robots computes ``fn`` for those robots only (static; ``None``:
-            all robots or none).
+            all robots or none); or a tuple of such shares: the smallest that
+            holds the robots where ``pred`` holds.
     """
-    if share is not None and not 0.0 < share <= 1.0:
+    shares = () if share is None else tuple(np.atleast_1d(share).tolist())
+    if not all(0.0 < s <= 1.0 for s in shares):
         raise ValueError(f"when: share must lie in (0, 1], got {share!r}")
 
     @custom_vmap
@@ -82,12 +86,13 @@ def when(pred, fn, default, *args, share: float | None = None):
 
         default = _like(pred, default)
         n = jnp.sum(pred.astype(jnp.int32))
-        k = axis_size if share is None else max(1, math.ceil(share * axis_size))
-        if k >= axis_size:
+        sizes = sorted({max(1, math.ceil(s * axis_size)) for s in shares})
+        sizes = [k for k in sizes if k < axis_size]
+        if not sizes:
             out = lax.cond(n > 0, everyone, lambda: default)
             return out, jax.tree.map(lambda _: True, out)
 
-        def few():
+        def few(k):
             # the first k robots where pred holds; the rest of the k slots point
             # past the batch (gathered clipped, dropped when scattered)
             (idx,) = jnp.nonzero(pred, size=k, fill_value=axis_size)
@@ -103,8 +108,10 @@ def when(pred, fn, default, *args, share: float | None = None):
                 out,
             )
 
-        branch = jnp.where(n == 0, 0, jnp.where(n <= k, 1, 2))
-        out = lax.switch(branch, [lambda: default, few, everyone])
+        # 0: nobody; 1 + i: the i-th size holds them; 1 + len(sizes): everyone
+        branch = jnp.where(n == 0, 0, 1 + jnp.sum(n > jnp.asarray(sizes)))
+        fews = [lambda k=k: few(k) for k in sizes]
+        out = lax.switch(branch, [lambda: default, *fews, everyone])
         return out, jax.tree.map(lambda _: True, out)
 
     return gated(pred, default, args)

@@ -103,8 +103,20 @@ def test_a_batch_with_few_robots_in_need_computes_only_theirs():
     assert _lanes_computed(every, 0.25) == b
 
 
+def test_several_shares_gather_onto_the_smallest_that_holds_the_robots():
+    b = 16  # shares 0.25 and 0.5: 4 or 8 slots
+    for n, lanes in ((0, 0), (1, 4), (4, 4), (5, 8), (8, 8), (9, b), (b, b)):
+        pred = np.zeros(b, bool)
+        pred[np.random.default_rng(n).choice(b, n, replace=False)] = True
+        assert _lanes_computed(jnp.asarray(pred), (0.25, 0.5)) == lanes, n
+        assert _lanes_computed(jnp.asarray(pred), (0.5, 0.25)) == lanes, n  # any order
+
+
 def test_share_outside_zero_one_is_refused():
     import pytest
 
     with pytest.raises(ValueError, match="share"):
         when(jnp.bool_(True), _fn, _default(jnp.float32(0)), 1.0, 2.0, share=0.0)
+    with pytest.raises(ValueError, match="share"):
+        when(jnp.bool_(True), _fn, _default(jnp.float32(0)), 1.0, 2.0,
+             share=(0.5, 1.5))  # fmt: skip

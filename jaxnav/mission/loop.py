@@ -99,6 +99,10 @@ SENSED_REPLAN_GAP = 1.0
 # the route's line-of-sight search, a failure class) is computed for those robots
 # alone (gathered); more, and for the whole batch
 _GATHER_SHARE = 0.125
+# the scans of a batch in which at most these shares of its robots take one (the
+# missions still running at the end of a refilled run, a lidar slower than the
+# loop) are computed for those robots alone: the scan costs about five DWA steps
+_SCAN_SHARES = (0.25, 0.5)
 
 
 class MissionCarry(NamedTuple):
@@ -283,7 +287,8 @@ def _sense(known, tracks, pose, steps, t, spec: MissionSpec, world, xy, on, cfg,
     the world (its grid and its active discs ``on`` at ``xy`` f32[n, 2]), when the
     sensor's period calls for one at step ``steps`` (and the mission is
     ``running``); else both as they are. A batch skips the scan on a step where no
-    robot takes one (:func:`jaxnav.gate.when`)."""
+    robot takes one, and scans only the robots that take one where they are few
+    (:data:`_SCAN_SHARES`, :func:`jaxnav.gate.when`)."""
     period = jnp.maximum(jnp.round(spec.sensor.period / cfg.dwa.dt), 1.0)
     due = ((steps % period.astype(jnp.int32)) == 0) & running
 
@@ -291,7 +296,7 @@ def _sense(known, tracks, pose, steps, t, spec: MissionSpec, world, xy, on, cfg,
         return _look(known, tracks, pose, steps, t, spec, world, xy, on, cfg)
 
     return when(due, look, (known, tracks), known, tracks, pose, steps, t, spec,
-                world, xy, on)  # fmt: skip
+                world, xy, on, share=_SCAN_SHARES)  # fmt: skip
 
 
 def _look(known, tracks, pose, steps, t, spec: MissionSpec, world, xy, on, cfg):
