@@ -99,9 +99,10 @@ SENSED_REPLAN_GAP = 1.0
 # the route's line-of-sight search, a failure class) is computed for those robots
 # alone (gathered); more, and for the whole batch
 _GATHER_SHARE = 0.125
-# the scans of a batch in which at most these shares of its robots take one (the
-# missions still running at the end of a refilled run, a lidar slower than the
-# loop) are computed for those robots alone: the scan costs about five DWA steps
+# the scans (and local clearance fields) of a batch in which at most these shares
+# of its robots take one (the missions still running at the end of a refilled run,
+# a lidar slower than the loop) are computed for those robots alone: the scan costs
+# about five DWA steps, the field one and a half
 _SCAN_SHARES = (0.25, 0.5)
 
 
@@ -299,6 +300,25 @@ def _sense(known, tracks, pose, steps, t, spec: MissionSpec, world, xy, on, cfg,
                 world, xy, on, share=_SCAN_SHARES)  # fmt: skip
 
 
+def _local_view(known, world, pos, running, cfg: MissionConfig):
+    """The sensed robot's local clearance field (:func:`jaxnav.sense.mapping.
+    local_clearance`, its corner table formed), for a mission still ``running``;
+    a done mission's step is discarded, so a batch forms it only for the running
+    robots where they are few (:data:`_SCAN_SHARES`) and gives the others zeros."""
+
+    def local(known, origin, resolution, pos):
+        return prepare(
+            mapping.local_clearance(known, origin, resolution, pos, cfg.sensor)
+        )
+
+    args = (known, world.origin, world.resolution, pos)
+    if cfg.soft:
+        return local(*args)
+    idle = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype),
+                        jax.eval_shape(local, *args))  # fmt: skip
+    return when(running, local, idle, *args, share=_SCAN_SHARES)
+
+
 def _look(known, tracks, pose, steps, t, spec: MissionSpec, world, xy, on, cfg):
     """One scan and what the robot learns from it (:func:`_sense`)."""
     sensor, scfg = spec.sensor, cfg.sensor
@@ -414,11 +434,7 @@ def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg, world
             cfg.dwa.max_obstacles,
         )
     else:
-        view = prepare(
-            mapping.local_clearance(
-                c.known, world.origin, world.resolution, pos, cfg.sensor
-            )
-        )
+        view = _local_view(c.known, world, pos, ~c.done, cfg)
         seen, track_gap = tracking.obstacles(c.tracks, t, pos, cfg.dwa.max_obstacles)
         visible_all = track_gap < _FAR
     visible, vel_now = seen.active, seen.vel
