@@ -24,7 +24,10 @@ def pytest_collection_modifyitems(config, items):
     as ``--dist loadfile`` would make it, except that the modules of a
     :data:`SHARED_WORKER` folder are one unit together."""
     for item in items:
-        rel = item.path.resolve().relative_to(TESTS)
+        path = item.path.resolve()
+        if not path.is_relative_to(TESTS):  # e.g. the notebooks (--nbmake)
+            continue
+        rel = path.relative_to(TESTS)
         group = rel.parts[0] if rel.parts[0] in SHARED_WORKER else rel.as_posix()
         item.add_marker(pytest.mark.xdist_group(group))
 

@@ -312,11 +312,9 @@ def _local_view(known, world, pos, running, cfg: MissionConfig):
         )
 
     args = (known, world.origin, world.resolution, pos)
-    if cfg.soft:
-        return local(*args)
     idle = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype),
                         jax.eval_shape(local, *args))  # fmt: skip
-    return when(running, local, idle, *args, share=_SCAN_SHARES)
+    return _only(cfg, running, local, idle, *args, share=_SCAN_SHARES)
 
 
 def _look(known, tracks, pose, steps, t, spec: MissionSpec, world, xy, on, cfg):
@@ -346,16 +344,16 @@ def _look(known, tracks, pose, steps, t, spec: MissionSpec, world, xy, on, cfg):
     return known, tracks
 
 
-def _only(cfg: MissionConfig, pred, fn, default, *args):
+def _only(cfg: MissionConfig, pred, fn, default, *args, share=_GATHER_SHARE):
     """``fn(*args)`` where ``pred`` holds; elsewhere ``default``, or whatever
     ``fn`` gives (the caller reads the result only where ``pred`` holds). A hard
     batch computes ``fn`` only for the robots that need it (:func:`jaxnav.gate.when`,
-    gathering them when they are at most :data:`_GATHER_SHARE` of the batch); a
-    soft (differentiated) loop computes it everywhere, as ``when`` has no reverse
+    gathering them when they are at most ``share`` of the batch); a soft
+    (differentiated) loop computes it everywhere, as ``when`` has no reverse
     rule."""
     if cfg.soft:
         return fn(*args)
-    return when(pred, fn, default, *args, share=_GATHER_SHARE)
+    return when(pred, fn, default, *args, share=share)
 
 
 def _nearest(seen: Obstacles, gap, k: int) -> Obstacles:
