@@ -334,13 +334,9 @@ def _look(known, tracks, pose, steps, t, spec: MissionSpec, world, xy, on, cfg):
     known = mapping.update(known, world.origin, world.resolution, pose, reading,
                            sensor, scfg)  # fmt: skip
 
-    def track(tracks, pose, reading, idx, t, sensor):
-        found, centre, radius, whole = tracking.measure_discs(pose, reading, sensor, k)
-        return tracking.update(tracks, idx, found, centre, radius, whole, t)
-
     # only a scan with returns off a disc changes the tracks (BARN's have none)
-    tracks = when(jnp.any(reading.kind > 0), track, tracks, tracks, pose, reading,
-                  idx, t, sensor)  # fmt: skip
+    tracks = when(jnp.any(reading.kind > 0), tracking.observe, tracks, tracks, idx,
+                  pose, reading, sensor, t)  # fmt: skip
     return known, tracks
 
 

@@ -14,6 +14,12 @@ off it. The rules:
   (the geometry of a circle seen from outside); a Gauss-Newton step of a
   least-squares circle fit to all its returns then refines both. A disc seen from
   far away by one beam is a small disc.
+* **Partial views** (:func:`observe`): where something nearer hides part of a disc
+  its track has sized, the circle through its returns is fitted again with the
+  track's radius held (:func:`fit_centre`, from the predicted centre): the radius
+  is known, so the visible arc places the centre without the bias of a free fit,
+  and the filter corrects the track with it (along the view; across it only as
+  far as the arc's spread of bearings fixes it).
 * **Tracking** (:func:`update`): an alpha-beta filter per disc (alpha
   :data:`ALPHA`, beta :data:`BETA`): the first measurement starts the track at rest,
   the second starts its velocity at the difference of the two; each later one
@@ -42,7 +48,9 @@ __all__ = [
     "Tracks",
     "init",
     "measure_discs",
+    "fit_centre",
     "update",
+    "observe",
     "obstacles",
 ]
 
@@ -60,6 +68,8 @@ def _wrap(a):
 
 
 _FIT_STEPS = 1  # Gauss-Newton steps of a disc's circle fit
+_CENTRE_STEPS = 2  # Gauss-Newton steps of a partial view's fit, its radius held
+_DAMPING = 1e-3  # their damping per return (of the normal matrix's 1 per return)
 _FAR = 1e6  # [m]
 
 
@@ -129,11 +139,63 @@ def measure_discs(pose, reading: Reading, params: SensorParams, slots: int):
     centre = jnp.stack([pose[0] + d * jnp.cos(a0), pose[1] + d * jnp.sin(a0)], axis=1)
     # refined by a geometric circle fit to every return (a Gauss-Newton step from
     # there): the beams' spacing no longer sets the centre's error
-    px = pose[0] + reading.range * jnp.cos(ang)
-    py = pose[1] + reading.range * jnp.sin(ang)
+    px, py = _returns(pose, reading, ang)
     for _ in range(_FIT_STEPS):
         centre, radius = _fit_step(px, py, mine, centre, radius)
     return found, centre, radius, _whole(reading, mine, ang, a0, params.fov)
+
+
+def _returns(pose, reading: Reading, ang):
+    """f32[n] x and y [m] of every beam's end (far away for beams without return:
+    the fits weigh only a slot's own returns)."""
+    return (pose[0] + reading.range * jnp.cos(ang),
+            pose[1] + reading.range * jnp.sin(ang))  # fmt: skip
+
+
+def fit_centre(pose, reading: Reading, params: SensorParams, centre, radius):
+    """Each slot's centre [m] from its returns with its radius held: Gauss-Newton
+    steps (:data:`_CENTRE_STEPS`) of the least-squares circle of radius ``radius``
+    through them, from ``centre``.
+
+    The steps are damped (:data:`_DAMPING` per return), so a direction the returns
+    do not fix (across the view, where a narrow arc's bearings barely spread) keeps
+    its start; a slot with fewer than two returns, or whose step is degenerate or
+    longer than its radius, keeps ``centre``.
+
+    Args:
+        pose: f32[3] the sensor pose at the scan.
+        reading: the scan (``kind == 1 + s``: slot ``s``'s returns).
+        params: the sensor (``fov``).
+        centre: f32[slots, 2] [m] the start (the track's prediction).
+        radius: f32[slots] [m] the radius held.
+
+    Returns:
+        f32[slots, 2] [m].
+    """
+    slots = centre.shape[0]
+    ang = beam_angles(pose[2], params.fov, reading.range.shape[0])
+    mine = reading.kind[None, :] == 1 + jnp.arange(slots)[:, None]  # [slots, n]
+    px, py = _returns(pose, reading, ang)
+    w = mine.astype(jnp.float32)
+    slot = jnp.argmax(mine, axis=0)  # [n] (any slot where a return is nobody's)
+    count = jnp.sum(w, axis=1)
+    start = centre
+    for _ in range(_CENTRE_STEPS):
+        dx, dy = px - centre[slot, 0], py - centre[slot, 1]
+        dist = jnp.maximum(jnp.sqrt(dx * dx + dy * dy), 1e-6)
+        jx, jy = -dx / dist, -dy / dist  # d e / d (cx, cy) of e = dist - radius
+        e = dist - radius[slot]
+        q = jnp.stack([jx * jx, jx * jy, jy * jy, jx * e, jy * e])
+        sxx, sxy, syy, bx, by = q @ w.T  # [slots] each (as _fit_step)
+        lam = _DAMPING * count
+        sxx, syy = sxx + lam, syy + lam
+        det = sxx * syy - sxy * sxy
+        det = jnp.where(jnp.abs(det) > 1e-30, det, 1e-30)
+        step = jnp.stack([-(syy * bx - sxy * by), -(sxx * by - sxy * bx)], -1)
+        centre = centre + step / det[:, None]
+    moved = jnp.sqrt(jnp.sum((centre - start) ** 2, axis=1))
+    ok = (count >= 2) & jnp.all(jnp.isfinite(centre), axis=1) & (moved <= radius)
+    return jnp.where(ok[:, None], centre, start)
 
 
 def _whole(reading: Reading, mine, ang, a0, fov):
@@ -211,8 +273,10 @@ def update(tracks: Tracks, idx, found, centre, radius, whole, t) -> Tracks:
 
     A radius from a whole view sizes the track (smoothed by ``alpha``); one from a
     partial view (part of the disc hidden, :func:`measure_discs`) is a lower bound:
-    the track keeps the larger of it and what it had, and a sized track keeps its
-    predicted position and velocity (a partial view's centre is biased).
+    the track keeps the larger of it and what it had. A sized track's partial view
+    corrects it as a whole one does: its centre is expected to come from
+    :func:`fit_centre` with the track's radius (:func:`observe`), as a free fit's
+    is biased.
 
     Args:
         tracks: the tracks before.
@@ -233,11 +297,6 @@ def update(tracks: Tracks, idx, found, centre, radius, whole, t) -> Tracks:
     new_xy = jnp.where(second[:, None], centre, new_xy)
     new_vel = jnp.where(second[:, None], (centre - xy) / step[:, None], new_vel)
     sized = alive & sized
-    # a partial view of a sized disc is biased (part of it hidden): the track
-    # keeps its prediction, only seen again
-    partial = sized & ~whole
-    new_xy = jnp.where(partial[:, None], pred, new_xy)
-    new_vel = jnp.where(partial[:, None], vel, new_vel)
     smoothed = jnp.where(sized, r + ALPHA * (radius - r), radius)
     new_r = jnp.where(whole, smoothed, jnp.maximum(jnp.where(alive, r, 0.0), radius))
     new_n = jnp.where(alive, jnp.minimum(n_meas + 1, 2), 1)
@@ -251,6 +310,27 @@ def update(tracks: Tracks, idx, found, centre, radius, whole, t) -> Tracks:
         jnp.where(keep, sized, sized | whole),
     )
     return jax.tree.map(lambda a, b: a.at[idx].set(b), tracks, new)
+
+
+def observe(tracks: Tracks, idx, pose, reading: Reading, params: SensorParams, t):
+    """The tracks after one scan at time ``t`` [s] from ``pose`` (f32[3]): its discs
+    measured (:func:`measure_discs`), those a sized track sees only in part fitted
+    again with the track's radius (:func:`fit_centre`, from the track's prediction),
+    and the filter's update (:func:`update`).
+
+    Args:
+        idx: int32[slots] the mission's disc slot of each of the cast's slots
+            (distinct; ``reading.kind == 1 + s`` marks returns off slot ``s``).
+    """
+    found, centre, radius, whole = measure_discs(pose, reading, params, idx.shape[0])
+    xy, vel, r, t_meas, _, sized = (a[idx] for a in tracks)
+    dt = t - t_meas
+    alive = (dt >= 0) & (dt <= COAST)
+    hidden = found & ~whole & alive & sized
+    pred = xy + vel * jnp.where(alive, dt, 0.0)[:, None]
+    refit = fit_centre(pose, reading, params, pred, r)
+    centre = jnp.where(hidden[:, None], refit, centre)
+    return update(tracks, idx, found, centre, radius, whole, t)
 
 
 def obstacles(tracks: Tracks, t, pos, k: int) -> tuple[Obstacles, Array]:

@@ -108,3 +108,61 @@ def test_a_partly_hidden_disc_keeps_the_size_it_was_seen_with():
     )
     assert not bool(whole[0])  # only one edge of it shows past the near disc
     assert abs(float(tr.radius[0]) - 0.4) < 1e-3
+
+
+def test_a_sized_disc_that_moves_while_half_hidden_is_followed():
+    """A disc sized in a whole view, then mostly hidden behind a nearer one, starts
+    to move away along its line of sight: its returns are fitted with the track's
+    radius, so the track follows it (a track that only predicted would keep it where
+    it stood)."""
+    pose = jnp.asarray([2.0, 7.5, 0.0])
+    bearing = math.asin(0.3 / 1.0) - 0.05  # a sliver shows past the near disc
+    ray = np.array([math.cos(bearing), math.sin(bearing)])
+    near = np.array([3.0, 7.5])
+
+    @jax.jit
+    def scan(discs_xy, tr, t):
+        discs = Obstacles(discs_xy, jnp.zeros((2, 2)), jnp.asarray([0.4, 0.3]),
+                          jnp.ones(2, bool))  # fmt: skip
+        angles = lidar.beam_angles(pose[2], PARAMS.fov, 720)
+        reading = lidar.measure(
+            lidar.cast(pose[:2], angles, WORLD, discs, cells_crossed(8.0, 0.25)), PARAMS
+        )
+        _, _, _, whole = tracks.measure_discs(pose, reading, PARAMS, 2)
+        return tracks.observe(tr, jnp.arange(2), pose, reading, PARAMS, t), whole
+
+    far0 = np.asarray(pose[:2]) + 4.0 * ray
+    tr, whole = scan(jnp.asarray([far0, [2.0, 14.0]], jnp.float32), tracks.init(2),
+                     jnp.float32(0.0))  # fmt: skip
+    assert bool(whole[0])
+    v = 0.2 * ray
+    dt = 0.1
+    for k in range(1, 41):  # 1 s at rest, then 3 s moving away at 0.2 m/s
+        t = k * dt
+        far = far0 + v * max(t - 1.0, 0.0)
+        tr, whole = scan(jnp.asarray([far, near], jnp.float32), tr, jnp.float32(t))
+        assert not bool(whole[0])  # partly hidden all along
+    assert float(np.linalg.norm(np.asarray(tr.xy[0]) - far)) < 0.03
+    np.testing.assert_allclose(np.asarray(tr.vel[0]), v, atol=0.05)
+    assert abs(float(tr.radius[0]) - 0.4) < 1e-3
+
+
+def test_fit_centre_finds_a_half_hidden_circle_of_known_radius():
+    """Against the true centre, from a start 10 cm off: the fit with the radius held
+    is exact on the sliver that shows (6 returns); the free fit of measure_discs,
+    which must also find the radius there, is off by more than 5 cm."""
+    pose = jnp.asarray([2.0, 7.5, 0.0])
+    bearing = math.asin(0.3 / 1.0) - 0.05  # most of it behind the near disc
+    far = np.asarray(pose[:2]) + 4.0 * np.array([math.cos(bearing), math.sin(bearing)])
+    discs = Obstacles(jnp.asarray([far, [3.0, 7.5]], jnp.float32), jnp.zeros((2, 2)),
+                      jnp.asarray([0.4, 0.3]), jnp.ones(2, bool))  # fmt: skip
+    angles = lidar.beam_angles(pose[2], PARAMS.fov, 720)
+    reading = lidar.measure(
+        lidar.cast(pose[:2], angles, WORLD, discs, cells_crossed(8.0, 0.25)), PARAMS
+    )
+    _, free_fit, _, whole = tracks.measure_discs(pose, reading, PARAMS, 2)
+    assert not bool(whole[0])
+    start = jnp.asarray([far + [0.07, -0.07], [3.0, 7.5]], jnp.float32)
+    held = tracks.fit_centre(pose, reading, PARAMS, start, jnp.asarray([0.4, 0.3]))
+    assert float(np.linalg.norm(np.asarray(held[0]) - far)) < 0.01
+    assert float(np.linalg.norm(np.asarray(free_fit[0]) - far)) > 0.05
