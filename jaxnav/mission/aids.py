@@ -26,7 +26,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from jaxnav.control.clearance import lookup_clearance
-from jaxnav.control.dynamics import sinc
+from jaxnav.control.dynamics import sinc, wrap_angle
 from jaxnav.types import ClearanceMap, Route
 
 __all__ = [
@@ -43,6 +43,7 @@ __all__ = [
     "threats",
     "wait_needed",
     "flee_command",
+    "flee_maneuver",
     "blocked_ahead",
     "recovery_command",
     "ascent_heading",
@@ -55,6 +56,8 @@ N_AHEAD = 24  # route points examined ahead of the robot
 WAIT_HORIZON = 4.0  # [s] how far ahead a crossing disc is predicted
 FLEE_HORIZON = 6.0  # [s] how far ahead EVADE predicts its arcs and the threats
 _FLEE_STEPS = 12
+MANEUVER_HEADINGS = 16  # headings of :func:`flee_maneuver` (22.5 degrees apart)
+MANEUVER_STEP = 0.25  # [s] its integration step
 _FAR = 1e6
 _STILL = 0.02  # [m/s] a disc slower than this is at rest
 _MIN_AHEAD = 0.25  # [m] a look-ahead point nearer than this to the robot is no aim
@@ -163,7 +166,7 @@ def wait_needed(pos, target, xy, vel, radius, on, need):
     return jnp.any(moving & crosses) & ~jnp.any(hit)
 
 
-def flee_command(state, info, cmap, xy, vel, radius, threat, cap=None):
+def flee_command(state, info, cmap, xy, vel, radius, threat):
     """The command of ``EVADE``: the sample whose constant-command arc keeps the
     largest least gap, over the next :data:`FLEE_HORIZON` seconds, to the
     threatening discs (``threat``) and to the static map, among the admissible
@@ -171,11 +174,7 @@ def flee_command(state, info, cmap, xy, vel, radius, threat, cap=None):
     be hit). It looks further ahead than the DWA's horizon, which a slow robot needs
     to get out of the way in time.
 
-    Args:
-        cap: [m] where ``cmap`` is truncated (a sensed robot's local field reads
-            ``cap`` wherever the map is farther): there the static map does not
-            count, so the discs decide between arcs that keep clear of it (else
-            they would all tie at ``cap``). ``None``: the exact field.
+    A sensed robot evades by :func:`flee_maneuver` instead.
 
     Returns:
         f32[2] ``[v, w]``.
@@ -194,15 +193,96 @@ def flee_command(state, info, cmap, xy, vel, radius, threat, cap=None):
         oy = xy[j, 1] + vel[j, 1] * t
         d = jnp.sqrt((px - ox) ** 2 + (py - oy) ** 2) - radius[j]
         gap = jnp.minimum(gap, jnp.where(threat[j], d, _FAR))
-    static = lookup_clearance(cmap, jnp.stack([px, py], axis=-1))
-    if cap is None:
-        gap = jnp.minimum(gap, static)
-    else:
-        gap = jnp.where(static < cap, jnp.minimum(gap, static), gap)
+    gap = jnp.minimum(gap, lookup_clearance(cmap, jnp.stack([px, py], axis=-1)))
     worst = jnp.min(gap, axis=1)  # [N]
     usable = jnp.where(jnp.any(info.admissible), info.admissible, info.valid)
     best = jnp.argmax(jnp.where(usable, worst, -_FAR))
     return vels[best]
+
+
+def flee_maneuver(state, info, cmap, xy, vel, radius, on, need, robot, err, cap):
+    """The command of a sensed robot's ``EVADE``: the first step of the best of a
+    few escape maneuvers, each followed for :data:`FLEE_HORIZON` seconds under the
+    robot's acceleration limits.
+
+    :func:`flee_command` holds each window sample for the whole horizon, so a robot
+    that is slow to accelerate and nearly at rest sees every arc end within a few
+    centimetres of where it stands, and turns in place while the disc comes on. Here
+    each maneuver turns toward one of :data:`MANEUVER_HEADINGS` headings around the
+    robot's (at ``w_max``, its ``acc_w``) and drives as its heading comes round
+    (toward ``v_max cos`` of the heading error, at ``acc_v``); two more brake to a
+    stop and, for a robot with ``v_min < 0``, back up straight. A maneuver is safe
+    when its least gap [m] (from the robot's centre) to the tracked discs moving at
+    their estimated velocities and to the static map stays at least ``need``
+    (where the robot's truncated field reads ``cap``, the map does not count: the
+    discs decide there). The
+    robot takes the safe maneuver whose heading is nearest its target's, so it
+    keeps on its way where it can; the one of the largest least gap when none is
+    safe. Its first step is the usable window sample (admissible; valid when none
+    is) nearest the maneuver's command, in units of the velocity space's extent.
+
+    Args:
+        state: the robot's :class:`~jaxnav.types.State`.
+        info: the DWA's step information (its samples and their admissibility).
+        cmap: the clearance field the robot knows.
+        xy, vel, radius, on: f32[k, 2] [m], f32[k, 2] [m/s], f32[k] [m], bool[k]
+            the tracked discs.
+        need: [m] robot radius + safety.
+        robot: :class:`~jaxnav.types.RobotParams`.
+        err: [rad] the heading error to the target.
+        cap: [m] where ``cmap`` is truncated (a sensed robot's local field reads
+            ``cap`` wherever the map is farther).
+
+    Returns:
+        f32[2] ``[v, w]``.
+    """
+    h = MANEUVER_STEP
+    f32 = jnp.float32
+    theta0 = state.pose[2]
+    off = jnp.linspace(-jnp.pi, jnp.pi, MANEUVER_HEADINGS, endpoint=False, dtype=f32)
+    off = jnp.concatenate([off, jnp.zeros((2,), f32)])
+    psi = theta0 + off  # [P] the heading each maneuver turns to
+    # the speed each drives at: v_max (scaled by its heading's cos), 0, v_min
+    turning = jnp.arange(psi.shape[0]) < MANEUVER_HEADINGS
+    top = jnp.where(turning, robot.v_max, 0.0).astype(f32)
+    top = top.at[-1].set(jnp.minimum(robot.v_min, 0.0))
+
+    def wanted(th):
+        e = wrap_angle(psi - th)
+        forward = top * jnp.maximum(jnp.cos(e), 0.0)
+        return e, jnp.where(turning, forward, top)
+
+    x = jnp.full(psi.shape, state.pose[0])
+    y = jnp.full(psi.shape, state.pose[1])
+    th = jnp.full(psi.shape, theta0)
+    v = jnp.full(psi.shape, state.vel[0])
+    w = jnp.full(psi.shape, state.vel[1])
+    worst = jnp.full(psi.shape, _FAR, f32)
+    for k in range(1, int(round(FLEE_HORIZON / h)) + 1):
+        e, v_des = wanted(th)
+        w_des = jnp.clip(e / h, -robot.w_max, robot.w_max)
+        w = w + jnp.clip(w_des - w, -robot.acc_w * h, robot.acc_w * h)
+        v = v + jnp.clip(v_des - v, -robot.acc_v * h, robot.acc_v * h)
+        mid = th + 0.5 * w * h
+        x, y, th = x + v * h * jnp.cos(mid), y + v * h * jnp.sin(mid), th + w * h
+        t = k * h
+        ox = xy[:, 0] + vel[:, 0] * t  # [k]
+        oy = xy[:, 1] + vel[:, 1] * t
+        d = jnp.sqrt((x[:, None] - ox[None]) ** 2 + (y[:, None] - oy[None]) ** 2)
+        d = d - radius[None]
+        disc = jnp.min(jnp.where(on[None], d, _FAR), axis=1)
+        static = lookup_clearance(cmap, jnp.stack([x, y], axis=-1))
+        static = jnp.where(static < cap, static, _FAR)
+        worst = jnp.minimum(worst, jnp.minimum(disc, static))
+    toward = jnp.abs(wrap_angle(psi - (theta0 + err)))
+    # safe ones first (|angle| <= pi < 10), the nearest the target's heading
+    best = jnp.argmin(jnp.where(worst >= need, toward, 10.0 - worst))
+    e0, v_des0 = wanted(theta0)
+    want = jnp.stack([v_des0[best], jnp.clip(e0[best] / h, -robot.w_max, robot.w_max)])
+    span = jnp.stack([jnp.maximum(robot.v_max - robot.v_min, 1e-6), 2.0 * robot.w_max])
+    dist = jnp.sum(((info.vels - want[None]) / span[None]) ** 2, axis=1)
+    usable = jnp.where(jnp.any(info.admissible), info.admissible, info.valid)
+    return info.vels[jnp.argmin(jnp.where(usable, dist, _FAR))]
 
 
 def blocked_ahead(idx, route: Route, xy, vel, radius, on, need):

@@ -471,17 +471,20 @@ def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg, world
     mode = _mode(c, aids, info, err, stalled, wait, evading, robot, dt)
     braking = dynamics.braking_command(c.state, robot, cfg.dwa)
     rec_vel, rec_ok = help_.recovery_command(mode, info, err, robot.w_max, braking)
-    # a sensed robot keeps away from every disc it tracks as it flees, not only
-    # from the threatening ones (it may know them only as well as it sees them), and
-    # reads its field as truncated
-    cap = None if cfg.sensor is None else cfg.sensor.cap
-    flee_from = threat if cfg.sensor is None else visible
-
-    # computed for every robot: gated on ``mode == EVADE``, XLA fuses the search
-    # differently and one mission of the recorded table moves by an ulp
-    flee = help_.flee_command(
-        c.state, info, view, seen.xy, vel_now, seen.radius, flee_from, cap
-    )
+    if cfg.sensor is None:
+        # computed for every robot: gated on ``mode == EVADE``, XLA fuses the search
+        # differently and one mission of the recorded table moves by an ulp
+        flee = help_.flee_command(
+            c.state, info, view, seen.xy, vel_now, seen.radius, threat
+        )
+    else:
+        # a sensed robot searches maneuvers under its acceleration limits (a slow
+        # one at rest would else turn in place as the disc comes on), keeps away
+        # from every disc it tracks, not only the threatening ones (it knows them
+        # only as well as it sees them), and reads its field as truncated
+        flee = _only(cfg, mode == EVADE, help_.flee_maneuver, braking, c.state,
+                     info, view, seen.xy, vel_now, seen.radius, visible, need,
+                     robot, err, cfg.sensor.cap)  # fmt: skip
     rec_vel = jnp.where(mode == EVADE, flee, rec_vel)
     mode = jnp.where(rec_ok | (mode == EVADE), mode, DRIVE)
     vel = jnp.where(mode == DRIVE, vel, rec_vel)

@@ -105,6 +105,31 @@ def test_the_judge_reads_the_true_map(runs):
     assert np.hypot(*(xy[-1] - np.asarray(sc.goal))) <= sc.goal_tolerance + 1e-6
 
 
+def test_a_slow_robot_at_rest_gets_out_of_the_way_of_a_disc_it_tracks():
+    """The paper robot (0.2 m/s^2, 20 deg/s) stands facing away from its goal while
+    a disc it sees comes straight at it at 0.17 m/s: it evades by a maneuver it can
+    drive from rest (turning and speeding up), so the disc never comes within its
+    safety margin; holding window samples from rest, it let the disc pass 8 cm off."""
+    sc = parse_scenario(
+        {
+            "map": {"rows": ["." * 48] * 48, "resolution": RES},
+            "start": {"x": 6.0, "y": 6.0, "theta": 3.14},
+            "goal": {"x": 10.5, "y": 6.0},
+            "robot": {"preset": "paper"},
+            "planner": {"map": "sensed", "max_time": 60.0},
+            "sensor": {"fov": 2 * np.pi, "range_max": 5.0},
+            "obstacles": [
+                {"x": 6.0, "y": 3.0, "radius": 0.3, "vy": 0.17, "appear_at": 0.0}
+            ],
+        },
+        "evade",
+    )
+    run = simulate(sc)
+    assert run.reason == "success"
+    assert int(run.metrics.n_evade) >= 1
+    assert float(run.metrics.min_clearance) >= float(sc.robot.safety)
+
+
 @pytest.mark.slow  # ~25 s: a sensed sweep compiled beside the single missions
 def test_a_sensed_sweep_gives_the_single_missions_rows(runs, tmp_path):
     import json
