@@ -16,10 +16,17 @@ first, then marking:
   resolution, computed for the cells of a window around the robot instead of along
   each beam. A disc that moves on thus leaves no trail: the beams that pass where it
   was clear its cells.
-* **marking**: a return within ``mark_range`` marks the cell it falls in (its
-  reported range, noise included): :data:`~jaxnav.maps.occupancy.OCCUPIED` for a
-  return off the grid, :data:`~jaxnav.maps.occupancy.DISC` for one off a disc (the
-  return is matched to the object it came from, :mod:`jaxnav.sense.tracks`).
+* **marking**: a return within ``mark_range`` marks the cell it falls in:
+  :data:`~jaxnav.maps.occupancy.OCCUPIED` for a return off the grid,
+  :data:`~jaxnav.maps.occupancy.DISC` for one off a disc (the return is matched to
+  the object it came from, :mod:`jaxnav.sense.tracks`). A noise-free return off the
+  grid lies on the edge of the cell it hit and marks that one. A noisy one (its
+  reported range) is first pushed :data:`MARK_SIGMAS` noise sigmas along its beam, at
+  most half a cell: what it hit bounds the cell beyond, and a reading that noise has
+  shortened would else mark the free cell before it; and it marks no cell that the
+  same scan saw through (clearing above: a true wall cell never is, as its beam
+  stops before its centre). So noise moves a mark by a cell at most, and only out of
+  the scan's view: near a cell's corner the push can cross into the cell beside.
 
 :func:`local_clearance` is the static-obstacle field the robot's DWA, admissibility,
 braking, escape buffer and recovery checks read in place of the true map's: a
@@ -44,12 +51,14 @@ from jaxnav.sense.lidar import FAR, GRID, NONE, Reading, beam_angles
 from jaxnav.types import ClearanceMap, SensorConfig, SensorParams
 
 __all__ = [
+    "MARK_SIGMAS",
     "initial_map",
     "window_origin",
     "update",
     "local_clearance",
 ]
 
+MARK_SIGMAS = 3.0  # a return marks the cell this many noise sigmas beyond it
 _BIG = 1e9  # squared distance [field cells^2] of no occupied cell in reach
 _TWO_PI = 2.0 * jnp.pi
 
@@ -124,9 +133,12 @@ def update(
     block = jnp.where(clear & (block != BORDER), jnp.uint8(FREE), block)
     # marking, per beam: a noise-free return off the grid marks the cell the cast
     # entered (its point lies on that cell's edge); any other the cell its point
-    # falls in
+    # falls in once pushed MARK_SIGMAS noise sigmas (at most half a cell) along its
+    # beam: what it hit lies at the edge of that cell, and a reading that noise has
+    # shortened would else mark the free cell before it
     angles = beam_angles(pose[2], params.fov, n)
-    r = reading.range + 1e-4 * resolution
+    push = jnp.minimum(MARK_SIGMAS * params.noise, 0.5 * resolution)
+    r = reading.range + jnp.maximum(push, 1e-4 * resolution)
     px = pose[0] + r * jnp.cos(angles)
     py = pose[1] + r * jnp.sin(angles)
     mc = jnp.floor((px - origin[0]) / resolution).astype(jnp.int32)
@@ -138,6 +150,10 @@ def update(
     mark = (reading.kind != NONE) & (reading.range <= params.mark_range)
     mark = mark & (reading.range < FAR) & (mc >= 0) & (mc < size)
     mark = mark & (mr >= 0) & (mr < size)
+    # a noisy return off the grid does not mark a cell this scan saw through (a
+    # true wall cell never is: its beam stops before its centre)
+    seen_through = clear.reshape(-1)[jnp.clip(mr * size + mc, 0, size * size - 1)]
+    mark = mark & ~((reading.kind == GRID) & ~exact & seen_through)
     value = jnp.where(reading.kind == GRID, OCCUPIED, DISC).astype(jnp.uint8)
     flat = jnp.where(mark, mr * size + mc, size * size)  # masked: dropped
     # a mark never lowers a cell (BORDER > OCCUPIED > DISC > FREE): a disc's return

@@ -188,3 +188,63 @@ def test_local_clearance_is_the_truncated_distance_to_every_known_obstacle(f):
         np.testing.assert_allclose(field.reshape(-1), ref, atol=1e-5)
         # the ring reads the cap: beyond the window counts as free
         assert np.all(np.asarray(view.field)[0] == np.float32(cfg.cap))
+
+
+def _visible(occupied_ringed, origin, res, xy, row, col) -> bool:
+    """Whether the segment from ``xy`` to the centre of cell ``(row, col)`` meets no
+    occupied cell before that one (a brute-force march in 1/200-cell steps)."""
+    target = np.array([origin[0] + (col + 0.5) * res, origin[1] + (row + 0.5) * res])
+    n = int(np.hypot(*(target - xy)) / res * 200) + 2
+    for s in np.linspace(0.0, 1.0, n):
+        x, y = xy + s * (target - xy)
+        r, c = math.floor((y - origin[1]) / res), math.floor((x - origin[0]) / res)
+        if (r, c) == (row, col):
+            return True
+        if occupied_ringed[r, c]:
+            return False
+    return True
+
+
+def test_noisy_returns_mark_no_free_cell_the_robot_sees():
+    """At 1 m cells a range noise of 2 cm puts many returns across the edge of the
+    cell they hit; none may mark a free cell the scan sees (its centre within
+    clear_range, a brute-force sight line to it), a mark out of view lies beside a
+    wall, and the walls are still marked."""
+    rng = np.random.default_rng(7)
+    occ = rng.random((16, 16)) < 0.15
+    grid = GridMap(occ, 1.0)
+    cfg = SensorConfig(beams=720, steps=cells_crossed(6.0, 1.0), cell=1.0, window=13,
+                       cap=0.5)  # fmt: skip
+    world = make_occupancy(grid, (cfg.block, cfg.block))
+    params = _params(mark=5.0, clear=5.0)._replace(noise=np.float32(0.02))
+
+    @jax.jit
+    def run(known, pose, key):
+        angles = lidar.beam_angles(pose[2], params.fov, cfg.beams)
+        hits = lidar.cast(pose[:2], angles, world, _discs(), cfg.steps)
+        reading = lidar.measure(hits, params, key)
+        return mapping.update(known, world.origin, world.resolution, pose, reading,
+                              params, cfg)  # fmt: skip
+
+    truth = np.asarray(world.cells) >= OCCUPIED
+    origin = np.asarray(world.origin, float)
+    free = np.argwhere(~occ)
+    walls = 0
+    for i in range(12):
+        r, c = free[rng.integers(len(free))]
+        xy = np.array([c + rng.uniform(0.3, 0.7), r + rng.uniform(0.3, 0.7)])
+        pose = jnp.asarray([*xy, rng.uniform(-np.pi, np.pi)], jnp.float32)
+        known0 = mapping.initial_map(jnp.asarray(world.cells))
+        known = np.asarray(run(known0, pose, jax.random.PRNGKey(i)))
+        marked = np.argwhere((known == OCCUPIED) & ~truth)
+        centres = origin + (marked[:, ::-1] + 0.5) * 1.0
+        near = np.hypot(*(centres - xy).T) <= float(params.clear_range)
+        seen = [n and _visible(truth, origin, 1.0, xy, *rc)
+                for n, rc in zip(near, marked, strict=True)]  # fmt: skip
+        assert not any(seen), f"pose {xy}: free cells marked in view: {marked[seen]}"
+        # out of view, noise moves a mark by one cell at most: off what was hit
+        padded = np.pad(truth, 1)
+        beside = [padded[r : r + 3, c : c + 3].any() for r, c in marked]
+        assert all(beside), f"pose {xy}: marks away from any wall: {marked}"
+        walls += int(np.sum((known == OCCUPIED) & truth))
+    assert walls > 100
