@@ -19,14 +19,18 @@ first, then marking:
 * **marking**: a return within ``mark_range`` marks the cell it falls in:
   :data:`~jaxnav.maps.occupancy.OCCUPIED` for a return off the grid,
   :data:`~jaxnav.maps.occupancy.DISC` for one off a disc (the return is matched to
-  the object it came from, :mod:`jaxnav.sense.tracks`). A noise-free return off the
-  grid lies on the edge of the cell it hit and marks that one. A noisy one (its
-  reported range) is first pushed :data:`MARK_SIGMAS` noise sigmas along its beam, at
-  most half a cell: what it hit bounds the cell beyond, and a reading that noise has
-  shortened would else mark the free cell before it; and it marks no cell that the
-  same scan saw through (clearing above: a true wall cell never is, as its beam
-  stops before its centre). So noise moves a mark by a cell at most, and only out of
-  the scan's view: near a cell's corner the push can cross into the cell beside.
+  the object it came from, :mod:`jaxnav.sense.tracks`). A return off the grid of
+  an ideal sensor (no noise or dropout) lies on the edge of the cell it hit and
+  marks that one. Any other (its reported range) is first pushed
+  :data:`MARK_SIGMAS` noise sigmas along its beam, at most half a cell: what it hit
+  bounds the cell beyond, and a reading that noise has shortened would else mark the
+  free cell before it. And it marks no cell that the same scan saw through: either
+  beam beside the bearing of the cell's centre passes within half a cell of it and
+  reads beyond it (where the sensor drops beams, a beam with a return, or both: one
+  without may have dropped out, both seldom do). A true wall cell never is seen
+  through, as its beams stop before its centre. So noise moves a mark by a cell at
+  most, and only out of the scan's view (near a cell's corner the push can cross
+  into the cell beside), or where beams have dropped out.
 
 :func:`local_clearance` is the static-obstacle field the robot's DWA, admissibility,
 braking, escape buffer and recovery checks read in place of the true map's: a
@@ -131,6 +135,21 @@ def update(
     lost = reading.too_close[b]
     clear = in_fov & through & beyond & ~lost & (dist <= params.clear_range)
     block = jnp.where(clear & (block != BORDER), jnp.uint8(FREE), block)
+    # seen through (what a noisy return may not mark): by either beam beside the
+    # centre's bearing; where the sensor drops beams, by one with a return or by
+    # both (one without a return may have dropped out; both, seldom)
+    lo = jnp.clip(jnp.floor((bearing + 0.5 * params.fov) / spacing), 0, n - 1)
+    ok, returned = [], []
+    for side in (lo, jnp.minimum(lo + 1, n - 1)):
+        k_b = side.astype(jnp.int32)
+        off_k = jnp.abs(bearing - (side * spacing - 0.5 * params.fov))
+        r_k = reading.range[k_b]
+        ok.append((off_k * dist <= 0.5 * resolution) & (r_k > dist)
+                  & ~reading.too_close[k_b])  # fmt: skip
+        returned.append(r_k < FAR)
+    seen = (ok[0] & returned[0]) | (ok[1] & returned[1]) | (ok[0] & ok[1])
+    seen = seen | ((params.dropout <= 0.0) & (ok[0] | ok[1]))
+    seen = seen & in_fov & (dist <= params.clear_range)
     # marking, per beam: a noise-free return off the grid marks the cell the cast
     # entered (its point lies on that cell's edge); any other the cell its point
     # falls in once pushed MARK_SIGMAS noise sigmas (at most half a cell) along its
@@ -152,7 +171,7 @@ def update(
     mark = mark & (mr >= 0) & (mr < size)
     # a noisy return off the grid does not mark a cell this scan saw through (a
     # true wall cell never is: its beam stops before its centre)
-    seen_through = clear.reshape(-1)[jnp.clip(mr * size + mc, 0, size * size - 1)]
+    seen_through = seen.reshape(-1)[jnp.clip(mr * size + mc, 0, size * size - 1)]
     mark = mark & ~((reading.kind == GRID) & ~exact & seen_through)
     value = jnp.where(reading.kind == GRID, OCCUPIED, DISC).astype(jnp.uint8)
     flat = jnp.where(mark, mr * size + mc, size * size)  # masked: dropped

@@ -205,46 +205,58 @@ def _visible(occupied_ringed, origin, res, xy, row, col) -> bool:
     return True
 
 
-def test_noisy_returns_mark_no_free_cell_the_robot_sees():
+@pytest.mark.parametrize("dropout", [0.0, 0.3])
+def test_noisy_returns_mark_no_free_cell_the_robot_sees(dropout):
     """At 1 m cells a range noise of 2 cm puts many returns across the edge of the
     cell they hit; none may mark a free cell the scan sees (its centre within
-    clear_range, a brute-force sight line to it), a mark out of view lies beside a
-    wall, and the walls are still marked."""
+    clear_range, a brute-force sight line to it; a few where beams drop out), a mark
+    out of view lies beside a wall, and the walls are still marked as the ideal
+    sensor marks them (beams that drop out clear nothing a return shows)."""
     rng = np.random.default_rng(7)
     occ = rng.random((16, 16)) < 0.15
     grid = GridMap(occ, 1.0)
     cfg = SensorConfig(beams=720, steps=cells_crossed(6.0, 1.0), cell=1.0, window=13,
                        cap=0.5)  # fmt: skip
     world = make_occupancy(grid, (cfg.block, cfg.block))
-    params = _params(mark=5.0, clear=5.0)._replace(noise=np.float32(0.02))
+    ideal = _params(mark=5.0, clear=5.0)
+    params = ideal._replace(noise=np.float32(0.02), dropout=np.float32(dropout))
 
-    @jax.jit
-    def run(known, pose, key):
-        angles = lidar.beam_angles(pose[2], params.fov, cfg.beams)
+    @functools.partial(jax.jit, static_argnums=3)
+    def run(known, pose, key, noisy):
+        p = params if noisy else ideal
+        angles = lidar.beam_angles(pose[2], p.fov, cfg.beams)
         hits = lidar.cast(pose[:2], angles, world, _discs(), cfg.steps)
-        reading = lidar.measure(hits, params, key)
+        reading = lidar.measure(hits, p, key if noisy else None)
         return mapping.update(known, world.origin, world.resolution, pose, reading,
-                              params, cfg)  # fmt: skip
+                              p, cfg)  # fmt: skip
 
     truth = np.asarray(world.cells) >= OCCUPIED
     origin = np.asarray(world.origin, float)
     free = np.argwhere(~occ)
-    walls = 0
+    walls = kept = total = in_view = 0
     for i in range(12):
         r, c = free[rng.integers(len(free))]
         xy = np.array([c + rng.uniform(0.3, 0.7), r + rng.uniform(0.3, 0.7)])
         pose = jnp.asarray([*xy, rng.uniform(-np.pi, np.pi)], jnp.float32)
         known0 = mapping.initial_map(jnp.asarray(world.cells))
-        known = np.asarray(run(known0, pose, jax.random.PRNGKey(i)))
+        known = np.asarray(run(known0, pose, jax.random.PRNGKey(i), True))
+        exact = np.asarray(run(known0, pose, jax.random.PRNGKey(i), False))
         marked = np.argwhere((known == OCCUPIED) & ~truth)
         centres = origin + (marked[:, ::-1] + 0.5) * 1.0
         near = np.hypot(*(centres - xy).T) <= float(params.clear_range)
         seen = [n and _visible(truth, origin, 1.0, xy, *rc)
                 for n, rc in zip(near, marked, strict=True)]  # fmt: skip
-        assert not any(seen), f"pose {xy}: free cells marked in view: {marked[seen]}"
+        in_view += sum(seen)
         # out of view, noise moves a mark by one cell at most: off what was hit
         padded = np.pad(truth, 1)
         beside = [padded[r : r + 3, c : c + 3].any() for r, c in marked]
         assert all(beside), f"pose {xy}: marks away from any wall: {marked}"
         walls += int(np.sum((known == OCCUPIED) & truth))
-    assert walls > 100
+        hit = (exact == OCCUPIED) & truth
+        kept += int(np.sum(hit & (known == OCCUPIED)))
+        total += int(np.sum(hit))
+    assert total > 100  # walls the ideal sensor marks
+    # a wall cell is lost where both beams beside its centre drop out (p^2)
+    assert kept >= (1.0 - 2.0 * dropout**2) * total
+    # a beam that dropped out cannot tell that it saw through a cell
+    assert in_view == 0 if dropout == 0 else in_view <= 0.1 * walls
