@@ -3,11 +3,21 @@
 from __future__ import annotations
 
 import os
+import platform
 from pathlib import Path
 
 import pytest
 
 os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=1")
+if platform.machine().lower() in ("x86_64", "amd64") and (
+    "xla_cpu_max_isa" not in os.environ["XLA_FLAGS"]
+):
+    # XLA:CPU's floats depend in their last bits on the vector instructions it
+    # compiles for (AVX-512 sums in another order than AVX2), and a mission that
+    # turns on a near tie then differs by millimetres: the recorded tables
+    # (tests/data/regression) were written under AVX2, so every x86-64 CPU runs
+    # the tests as one with AVX2 at most does
+    os.environ["XLA_FLAGS"] += " --xla_cpu_max_isa=AVX2"
 os.environ.setdefault("JAXNAV_NO_COMPILE_CACHE", "1")  # tests never use the cache
 
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
