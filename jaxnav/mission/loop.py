@@ -472,11 +472,10 @@ def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg, world
     braking = dynamics.braking_command(c.state, robot, cfg.dwa)
     rec_vel, rec_ok = help_.recovery_command(mode, info, err, robot.w_max, braking)
     if cfg.sensor is None:
-        # computed for every robot: gated on ``mode == EVADE``, XLA fuses the search
-        # differently and one mission of the recorded table moves by an ulp
-        flee = help_.flee_command(
-            c.state, info, view, seen.xy, vel_now, seen.radius, threat
-        )
+        # only for the robots that evade: the search over 6 s arcs costs as much as
+        # a third of the DWA step, and few robots need it in a step
+        flee = _only(cfg, mode == EVADE, help_.flee_command, braking, c.state,
+                     info, view, seen.xy, vel_now, seen.radius, threat)  # fmt: skip
     else:
         # a sensed robot searches maneuvers under its acceleration limits (a slow
         # one at rest would else turn in place as the disc comes on), keeps away
