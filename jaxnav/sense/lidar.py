@@ -51,6 +51,7 @@ Array = Any
 FAR = 1e9  # [m] no hit within the cast (a finite stand-in for +inf)
 NONE, GRID = -1, 0  # what a beam hit first; disc j of the cast is 1 + j
 _BIG = 1e30  # [m] a walk's next boundary along an axis it never crosses
+_UNROLL = 8  # cells a beam's walk crosses per loop iteration
 
 
 class Cast(NamedTuple):
@@ -123,7 +124,9 @@ def _walk(x, y, cos, sin, grid: OccupancyGrid, steps: int):
     dist = jnp.where(start < 0, 0.0, FAR) * jnp.ones((n,), jnp.float32)
     t0 = jnp.zeros_like(next_x)  # (of the inputs' type: varying under shard_map)
     init = (idx, next_x, next_y, t0, dist, idx)
-    carry, _ = lax.scan(body, init, None, length=steps)
+    # unrolled: the body is a few vector ops over the beams, and XLA:CPU's loop
+    # costs as much per iteration (the same ops in the same order: the same ranges)
+    carry, _ = lax.scan(body, init, None, length=steps, unroll=_UNROLL)
     return carry[4], carry[5]
 
 
