@@ -46,9 +46,14 @@ def _write_study(folder, chunk=4, smooth=(0.0, 0.2, 0.4), max_time=5.0):
 
 def _env(devices: int, **extra) -> dict:
     cluster = {v for _, names in hosts.CLUSTER_ENVS for v in names}
+    # the suite's cap on XLA:CPU's vector instructions (tests/conftest.py) goes
+    # with the device count: under AVX-512, 1 and 4 devices differ in last bits
+    isa = [f for f in os.environ.get("XLA_FLAGS", "").split()
+           if f.startswith("--xla_cpu_max_isa")]  # fmt: skip
     return {
         **{k: v for k, v in os.environ.items() if k not in cluster},  # none found
-        "XLA_FLAGS": f"--xla_force_host_platform_device_count={devices}",
+        "XLA_FLAGS": " ".join([f"--xla_force_host_platform_device_count={devices}",
+                               *isa]),  # fmt: skip
         cli.NO_CACHE_ENV: "1",
         **extra,
     }
