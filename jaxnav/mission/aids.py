@@ -166,6 +166,12 @@ def wait_needed(pos, target, xy, vel, radius, on, need):
     return jnp.any(moving & crosses) & ~jnp.any(hit)
 
 
+def _usable(info):
+    """bool[N]: the samples an evasion may drive: the admissible ones, or every
+    valid one when none is (braking in place would be hit)."""
+    return jnp.where(jnp.any(info.admissible), info.admissible, info.valid)
+
+
 def flee_command(state, info, cmap, xy, vel, radius, threat):
     """The command of ``EVADE``: the sample whose constant-command arc keeps the
     largest least gap, over the next :data:`FLEE_HORIZON` seconds, to the
@@ -195,8 +201,7 @@ def flee_command(state, info, cmap, xy, vel, radius, threat):
         gap = jnp.minimum(gap, jnp.where(threat[j], d, _FAR))
     gap = jnp.minimum(gap, lookup_clearance(cmap, jnp.stack([px, py], axis=-1)))
     worst = jnp.min(gap, axis=1)  # [N]
-    usable = jnp.where(jnp.any(info.admissible), info.admissible, info.valid)
-    best = jnp.argmax(jnp.where(usable, worst, -_FAR))
+    best = jnp.argmax(jnp.where(_usable(info), worst, -_FAR))
     return vels[best]
 
 
@@ -281,8 +286,7 @@ def flee_maneuver(state, info, cmap, xy, vel, radius, on, need, robot, err, cap)
     want = jnp.stack([v_des0[best], jnp.clip(e0[best] / h, -robot.w_max, robot.w_max)])
     span = jnp.stack([jnp.maximum(robot.v_max - robot.v_min, 1e-6), 2.0 * robot.w_max])
     dist = jnp.sum(((info.vels - want[None]) / span[None]) ** 2, axis=1)
-    usable = jnp.where(jnp.any(info.admissible), info.admissible, info.valid)
-    return info.vels[jnp.argmin(jnp.where(usable, dist, _FAR))]
+    return info.vels[jnp.argmin(jnp.where(_usable(info), dist, _FAR))]
 
 
 def blocked_ahead(idx, route: Route, xy, vel, radius, on, need):

@@ -126,27 +126,27 @@ def update(
     bearing = bearing - _TWO_PI * jnp.round(bearing / _TWO_PI)  # [rad] from the heading
     n = cfg.beams
     spacing = params.fov / max(n - 1, 1)
+
+    def passes(beam):
+        """Whether beam ``beam`` (f32 indices) crosses each centre's disc of half a
+        cell and reads beyond it (a reading too close does not), and whether it
+        returned at all."""
+        k_b = beam.astype(jnp.int32)
+        off = jnp.abs(bearing - (beam * spacing - 0.5 * params.fov))
+        r_k = reading.range[k_b]
+        ok = (off * dist <= 0.5 * resolution) & (r_k > dist)
+        return ok & ~reading.too_close[k_b], r_k < FAR
+
     b = jnp.round((bearing + 0.5 * params.fov) / spacing)
     in_fov = (b >= 0) & (b <= n - 1) if n > 1 else jnp.abs(bearing) < 1e-6
-    b = jnp.clip(b, 0, n - 1).astype(jnp.int32)
-    off = jnp.abs(bearing - (b.astype(jnp.float32) * spacing - 0.5 * params.fov))
-    through = off * dist <= 0.5 * resolution  # the beam crosses the centre's disc
-    beyond = reading.range[b] > dist  # its reading lies past the centre
-    lost = reading.too_close[b]
-    clear = in_fov & through & beyond & ~lost & (dist <= params.clear_range)
+    through, _ = passes(jnp.clip(b, 0, n - 1))  # the beam nearest the bearing
+    clear = in_fov & through & (dist <= params.clear_range)
     block = jnp.where(clear & (block != BORDER), jnp.uint8(FREE), block)
     # seen through (what a noisy return may not mark): by either beam beside the
     # centre's bearing; where the sensor drops beams, by one with a return or by
     # both (one without a return may have dropped out; both, seldom)
     lo = jnp.clip(jnp.floor((bearing + 0.5 * params.fov) / spacing), 0, n - 1)
-    ok, returned = [], []
-    for side in (lo, jnp.minimum(lo + 1, n - 1)):
-        k_b = side.astype(jnp.int32)
-        off_k = jnp.abs(bearing - (side * spacing - 0.5 * params.fov))
-        r_k = reading.range[k_b]
-        ok.append((off_k * dist <= 0.5 * resolution) & (r_k > dist)
-                  & ~reading.too_close[k_b])  # fmt: skip
-        returned.append(r_k < FAR)
+    ok, returned = zip(passes(lo), passes(jnp.minimum(lo + 1, n - 1)), strict=True)
     seen = (ok[0] & returned[0]) | (ok[1] & returned[1]) | (ok[0] & ok[1])
     seen = seen | ((params.dropout <= 0.0) & (ok[0] | ok[1]))
     seen = seen & in_fov & (dist <= params.clear_range)

@@ -177,14 +177,10 @@ def fit_centre(pose, reading: Reading, params: SensorParams, centre, radius):
     mine = reading.kind[None, :] == 1 + jnp.arange(slots)[:, None]  # [slots, n]
     px, py = _returns(pose, reading, ang)
     w = mine.astype(jnp.float32)
-    slot = jnp.argmax(mine, axis=0)  # [n] (any slot where a return is nobody's)
     count = jnp.sum(w, axis=1)
     start = centre
     for _ in range(_CENTRE_STEPS):
-        dx, dy = px - centre[slot, 0], py - centre[slot, 1]
-        dist = jnp.maximum(jnp.sqrt(dx * dx + dy * dy), 1e-6)
-        jx, jy = -dx / dist, -dy / dist  # d e / d (cx, cy) of e = dist - radius
-        e = dist - radius[slot]
+        jx, jy, e = _residuals(px, py, mine, centre, radius)
         q = jnp.stack([jx * jx, jx * jy, jy * jy, jx * e, jy * e])
         sxx, sxy, syy, bx, by = q @ w.T  # [slots] each (as _fit_step)
         lam = _DAMPING * count
@@ -217,6 +213,17 @@ def _whole(reading: Reading, mine, ang, a0, fov):
     return (jnp.sum(mine, axis=1) >= 3) & beside(lo, -1) & beside(hi, 1)
 
 
+def _residuals(px, py, mine, centre, radius):
+    """f32[n] each: for every return (``px, py``), ``e``, its distance [m] from its
+    slot's circle (``centre`` f32[slots, 2], ``radius`` f32[slots]; ``mine``
+    bool[slots, n]), and ``jx, jy``, the derivatives of ``e`` by the centre's x and
+    y. A return that is nobody's is measured against any slot (its weight is 0)."""
+    slot = jnp.argmax(mine, axis=0)  # [n]
+    dx, dy = px - centre[slot, 0], py - centre[slot, 1]
+    dist = jnp.maximum(jnp.sqrt(dx * dx + dy * dy), 1e-6)
+    return -dx / dist, -dy / dist, dist - radius[slot]
+
+
 def _fit_step(px, py, mine, centre, radius):
     """One Gauss-Newton step of the least-squares circle through each slot's
     returns (``px, py`` f32[n], ``mine`` bool[slots, n]); a slot with fewer than
@@ -228,12 +235,7 @@ def _fit_step(px, py, mine, centre, radius):
     slot are one matrix product with the slots' one-hot masks (XLA:CPU's dot is
     fast where its minor-axis sums are not)."""
     w = mine.astype(jnp.float32)  # [slots, n]
-    slot = jnp.argmax(mine, axis=0)  # [n] (any slot where a return is nobody's)
-    cx, cy, r = centre[slot, 0], centre[slot, 1], radius[slot]
-    dx, dy = px - cx, py - cy
-    dist = jnp.maximum(jnp.sqrt(dx * dx + dy * dy), 1e-6)
-    jx, jy = -dx / dist, -dy / dist  # d e / d (cx, cy); d e / d r = -1
-    e = dist - r
+    jx, jy, e = _residuals(px, py, mine, centre, radius)  # d e / d r = -1
     one = jnp.ones_like(e)
     q = jnp.stack([jx * jx, jx * jy, -jx, jy * jy, -jy, one, jx * e, jy * e, -e])
     sxx, sxy, sxr, syy, syr, srr, bx, by, br = q @ w.T  # [slots] each
@@ -268,6 +270,16 @@ def _solve3(a, b):
     return jnp.stack([x0, x1, x2], axis=-1) / det[..., None]
 
 
+def _predict(xy, vel, t_meas, t):
+    """``(dt, alive, pred)`` of tracks at time ``t`` [s]: the time since each was
+    measured, whether it is live (measured within :data:`COAST`; never seen:
+    ``t_meas`` 1e9, ``dt < 0``) and where it is predicted [m] (where it was
+    measured, for a track that is not live)."""
+    dt = t - t_meas
+    alive = (dt >= 0) & (dt <= COAST)
+    return dt, alive, xy + vel * jnp.where(alive, dt, 0.0)[:, None]
+
+
 def update(tracks: Tracks, idx, found, centre, radius, whole, t) -> Tracks:
     """The tracks after the measurements of one scan at time ``t`` [s].
 
@@ -285,10 +297,8 @@ def update(tracks: Tracks, idx, found, centre, radius, whole, t) -> Tracks:
         t: f32[] [s] the scan's time.
     """
     xy, vel, r, t_meas, n_meas, sized = (a[idx] for a in tracks)
-    dt = t - t_meas
-    alive = (dt >= 0) & (dt <= COAST)  # (never seen: t_meas 1e9, dt < 0)
+    dt, alive, pred = _predict(xy, vel, t_meas, t)
     step = jnp.where(alive & (dt > 0), dt, 1.0)
-    pred = xy + vel * jnp.where(alive, dt, 0.0)[:, None]
     resid = centre - pred
     new_xy = jnp.where(alive[:, None], pred + ALPHA * resid, centre)
     new_vel = jnp.where(alive[:, None], vel + (BETA / step)[:, None] * resid, 0.0)
@@ -324,10 +334,8 @@ def observe(tracks: Tracks, idx, pose, reading: Reading, params: SensorParams, t
     """
     found, centre, radius, whole = measure_discs(pose, reading, params, idx.shape[0])
     xy, vel, r, t_meas, _, sized = (a[idx] for a in tracks)
-    dt = t - t_meas
-    alive = (dt >= 0) & (dt <= COAST)
+    _, alive, pred = _predict(xy, vel, t_meas, t)
     hidden = found & ~whole & alive & sized
-    pred = xy + vel * jnp.where(alive, dt, 0.0)[:, None]
     refit = fit_centre(pose, reading, params, pred, r)
     centre = jnp.where(hidden[:, None], refit, centre)
     return update(tracks, idx, found, centre, radius, whole, t)
@@ -341,9 +349,7 @@ def obstacles(tracks: Tracks, t, pos, k: int) -> tuple[Obstacles, Array]:
         ``radius``, ``active``) and f32[n] every track's gap [m] to ``pos`` (centre
         distance minus radius; ``_FAR`` for tracks that are not live).
     """
-    dt = t - tracks.t_meas
-    live = (dt >= 0) & (dt <= COAST)
-    xy = tracks.xy + tracks.vel * jnp.where(live, dt, 0.0)[:, None]
+    _, live, xy = _predict(tracks.xy, tracks.vel, tracks.t_meas, t)
     gap = jnp.sqrt(jnp.sum((xy - pos[None]) ** 2, axis=1)) - tracks.radius
     gap = jnp.where(live, gap, _FAR)
     discs = Obstacles(xy=xy, vel=tracks.vel, radius=tracks.radius, active=live)
