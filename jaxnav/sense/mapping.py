@@ -129,24 +129,26 @@ def update(
 
     def passes(beam):
         """Whether beam ``beam`` (f32 indices) crosses each centre's disc of half a
-        cell and reads beyond it (a reading too close does not), and whether it
-        returned at all."""
-        k_b = beam.astype(jnp.int32)
+        cell and reads beyond it, and whether it returned at all (a reading too
+        close reads 0: never beyond a centre)."""
         off = jnp.abs(bearing - (beam * spacing - 0.5 * params.fov))
-        r_k = reading.range[k_b]
-        ok = (off * dist <= 0.5 * resolution) & (r_k > dist)
-        return ok & ~reading.too_close[k_b], r_k < FAR
+        r_k = reading.range[beam.astype(jnp.int32)]
+        return (off * dist <= 0.5 * resolution) & (r_k > dist), r_k < FAR
 
-    b = jnp.round((bearing + 0.5 * params.fov) / spacing)
+    # the two beams beside each centre's bearing; the nearest is one of them
+    pos = (bearing + 0.5 * params.fov) / spacing
+    lo = jnp.clip(jnp.floor(pos), 0, n - 1)
+    hi = jnp.minimum(lo + 1, n - 1)
+    ok, returned = zip(passes(lo), passes(hi), strict=True)
+    b = jnp.round(pos)
     in_fov = (b >= 0) & (b <= n - 1) if n > 1 else jnp.abs(bearing) < 1e-6
-    through, _ = passes(jnp.clip(b, 0, n - 1))  # the beam nearest the bearing
+    # the beam nearest the bearing
+    through = jnp.where(jnp.clip(b, 0, n - 1) == lo, ok[0], ok[1])
     clear = in_fov & through & (dist <= params.clear_range)
     block = jnp.where(clear & (block != BORDER), jnp.uint8(FREE), block)
     # seen through (what a noisy return may not mark): by either beam beside the
     # centre's bearing; where the sensor drops beams, by one with a return or by
     # both (one without a return may have dropped out; both, seldom)
-    lo = jnp.clip(jnp.floor((bearing + 0.5 * params.fov) / spacing), 0, n - 1)
-    ok, returned = zip(passes(lo), passes(jnp.minimum(lo + 1, n - 1)), strict=True)
     seen = (ok[0] & returned[0]) | (ok[1] & returned[1]) | (ok[0] & ok[1])
     seen = seen | ((params.dropout <= 0.0) & (ok[0] | ok[1]))
     seen = seen & in_fov & (dist <= params.clear_range)
