@@ -22,6 +22,8 @@ Everything outside the map counts as blocked. NumPy only (no jax).
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -251,9 +253,37 @@ def _square_nodes(cells: np.ndarray) -> np.ndarray:
     return nodes
 
 
+# the distances of the last few occupancies: a replanning robot's A* asks for the
+# clearance of its map twice (its cost, and its key nodes' line of sight, in cells);
+# a map larger than _SQUARES_CELLS is not kept (8 bytes a cell)
+_SQUARES: OrderedDict = OrderedDict()
+_SQUARES_KEPT = 4
+_SQUARES_CELLS = 1 << 20
+
+
 def _distance_to_squares(cells: np.ndarray) -> np.ndarray:
     """Exact Euclidean distance [cells] from every cell centre to the union of the
-    closed unit squares of the ``True`` cells (0 at their own centres), float64.
+    closed unit squares of the ``True`` cells (0 at their own centres), float64,
+    read-only: computed once for the last :data:`_SQUARES_KEPT` occupancies of at
+    most :data:`_SQUARES_CELLS` cells (:func:`_squares_distance`)."""
+    cells = np.asarray(cells, dtype=bool)
+    if cells.size > _SQUARES_CELLS:
+        return _squares_distance(cells)
+    key = (cells.shape, hashlib.blake2b(np.packbits(cells).tobytes()).digest())
+    got = _SQUARES.get(key)
+    if got is None:
+        got = _squares_distance(cells)
+        got.flags.writeable = False
+        _SQUARES[key] = got
+        if len(_SQUARES) > _SQUARES_KEPT:
+            _SQUARES.popitem(last=False)
+    else:
+        _SQUARES.move_to_end(key)
+    return got
+
+
+def _squares_distance(cells: np.ndarray) -> np.ndarray:
+    """:func:`_distance_to_squares`, computed.
 
     The nearest point of a union of grid squares to a cell centre is a square corner
     or, for a square in the same row or column, the midpoint of its near edge. Both

@@ -153,6 +153,18 @@ def test_clearance_matches_brute_force_on_random_maps(occ):
     )
 
 
+def test_clearance_of_a_map_seen_before_is_its_own_among_others():
+    # the distances are remembered for the last few occupancies (a replanning
+    # robot asks twice per plan): a map asked for again, after others and after
+    # the caller has written over its field, still gets its own field
+    rng = np.random.default_rng(3)
+    maps = [rng.random((9, 11)) < 0.3 for _ in range(6)]
+    for k in (0, 1, 2, 0, 3, 4, 5, 1, 0, 0):
+        field = clearance_field(GridMap(maps[k], resolution=0.15))
+        np.testing.assert_allclose(field, _brute_clearance(maps[k], 0.15), atol=1e-6)
+        field[:] = 99.0  # the caller's own array
+
+
 def test_clearance_counts_the_map_border_as_blocked():
     clear = clearance_field(GridMap(np.zeros((5, 7), bool), resolution=0.1))
     # distance from each centre to the nearest map edge
