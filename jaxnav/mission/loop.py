@@ -102,8 +102,9 @@ _GATHER_SHARE = 0.125
 # the scans (and local clearance fields) of a batch in which at most these shares
 # of its robots take one (the missions still running at the end of a refilled run,
 # a lidar slower than the loop) are computed for those robots alone: the scan costs
-# about five DWA steps, the field one and a half
-_SCAN_SHARES = (0.25, 0.5)
+# about five DWA steps, the field one and a half; a refilled run's last mission or
+# two (a timeout among them) often run alone for a third of its calls
+_SCAN_SHARES = (0.0625, 0.25, 0.5)
 
 
 class MissionCarry(NamedTuple):
