@@ -261,6 +261,24 @@ _SQUARES_KEPT = 4
 _SQUARES_CELLS = 1 << 20
 
 
+def remembered(store: OrderedDict, kept: int, cells: np.ndarray, compute):
+    """``compute(cells)`` (an array, made read-only), remembered in ``store`` by the
+    content of the bool array ``cells`` for the last ``kept`` occupancies asked for
+    (least recently used dropped): a replanning robot asks again and again for
+    what its map gives."""
+    key = (cells.shape, hashlib.blake2b(np.packbits(cells).tobytes()).digest())
+    got = store.get(key)
+    if got is None:
+        got = compute(cells)
+        got.flags.writeable = False
+        store[key] = got
+        if len(store) > kept:
+            store.popitem(last=False)
+    else:
+        store.move_to_end(key)
+    return got
+
+
 def _distance_to_squares(cells: np.ndarray) -> np.ndarray:
     """Exact Euclidean distance [cells] from every cell centre to the union of the
     closed unit squares of the ``True`` cells (0 at their own centres), float64,
@@ -269,17 +287,7 @@ def _distance_to_squares(cells: np.ndarray) -> np.ndarray:
     cells = np.asarray(cells, dtype=bool)
     if cells.size > _SQUARES_CELLS:
         return _squares_distance(cells)
-    key = (cells.shape, hashlib.blake2b(np.packbits(cells).tobytes()).digest())
-    got = _SQUARES.get(key)
-    if got is None:
-        got = _squares_distance(cells)
-        got.flags.writeable = False
-        _SQUARES[key] = got
-        if len(_SQUARES) > _SQUARES_KEPT:
-            _SQUARES.popitem(last=False)
-    else:
-        _SQUARES.move_to_end(key)
-    return got
+    return remembered(_SQUARES, _SQUARES_KEPT, cells, _squares_distance)
 
 
 def _squares_distance(cells: np.ndarray) -> np.ndarray:

@@ -18,12 +18,11 @@ NumPy only: :func:`pad_key_nodes` returns NumPy arrays in the
 
 from __future__ import annotations
 
-import hashlib
 from collections import OrderedDict
 
 import numpy as np
 
-from jaxnav.maps.grid import GridMap, clearance_field, make_grid
+from jaxnav.maps.grid import GridMap, clearance_field, make_grid, remembered
 from jaxnav.planning.geometry import drop_repeats, turning_points
 from jaxnav.types import KeyNodes
 
@@ -113,17 +112,10 @@ _CENTRES_KEPT = 8  # maps: replanning asks again and again for the same one
 def _centre_clearance(occ: np.ndarray) -> np.ndarray:
     """Exact clearance [cells] at the cell centres of ``occ`` (float64, read-only),
     computed once per occupancy (a replanning mission's static map)."""
-    key = (occ.shape, hashlib.blake2b(np.packbits(occ).tobytes()).digest())
-    got = _CENTRES.get(key)
-    if got is None:
-        got = clearance_field(make_grid(occ)).astype(float)
-        got.flags.writeable = False
-        _CENTRES[key] = got
-        if len(_CENTRES) > _CENTRES_KEPT:
-            _CENTRES.popitem(last=False)
-    else:
-        _CENTRES.move_to_end(key)
-    return got
+    def field(o):
+        return clearance_field(make_grid(o)).astype(float)
+
+    return remembered(_CENTRES, _CENTRES_KEPT, occ, field)
 
 
 class _Squares:
