@@ -44,6 +44,7 @@ __all__ = [
     "clearance_at",
     "inflate",
     "clearance_field",
+    "free_clearance",
 ]
 
 
@@ -182,7 +183,9 @@ def world_to_cell(grid: GridMap, xy) -> np.ndarray:
     ox, oy = grid.origin
 
     def index(v):
-        v = np.nan_to_num(np.floor(v), nan=-1.0, posinf=_FAR_CELL, neginf=-_FAR_CELL)
+        v = np.floor(v)
+        if not np.isfinite(v).all():
+            v = np.nan_to_num(v, nan=-1.0, posinf=_FAR_CELL, neginf=-_FAR_CELL)
         return np.clip(v, -_FAR_CELL, _FAR_CELL).astype(np.int64)
 
     col = index((xy[..., 0] - ox) / grid.resolution)
@@ -332,6 +335,21 @@ def inflate(grid: GridMap, radius: float) -> GridMap:
     return grid.with_occupancy(grid.occupied | (clear <= radius))
 
 
+def free_clearance(grid: GridMap) -> np.ndarray:
+    """The clearance [m] of the free cells, float32 ``[rows, cols]``: for a free cell
+    the exact Euclidean distance from its centre to the nearest point of a blocked
+    cell's square or the map border (``>= res / 2``), 0 for a blocked cell.
+
+    :func:`clearance_field` without the distances inside the obstacles: one
+    distance transform instead of two, for the tests that read only its free cells
+    (the sign, or a threshold above 0: a robot's configuration space, a route's
+    line of sight)."""
+    padded = np.pad(grid.occupied, 1, constant_values=True)  # outside is blocked
+    return (_distance_to_squares(padded)[1:-1, 1:-1] * grid.resolution).astype(
+        np.float32
+    )
+
+
 def clearance_field(grid: GridMap) -> np.ndarray:
     """Signed clearance [m] at each cell centre, float32 ``[rows, cols]``.
 
@@ -341,13 +359,12 @@ def clearance_field(grid: GridMap) -> np.ndarray:
     The field crosses zero on obstacle boundaries (+-res/2 at the centres either side of
     an edge), so bilinear interpolation between centres is continuous. A map with no
     free cell gets ``-(rows + cols) * res`` everywhere. Computed with
-    ``scipy.ndimage.distance_transform_edt`` on the half-cell lattice.
+    ``scipy.ndimage.distance_transform_edt`` on the half-cell lattice
+    (:func:`free_clearance` is its free cells alone).
     """
     res = grid.resolution
     occ = grid.occupied
-    padded = np.pad(occ, 1, constant_values=True)  # outside is blocked
-    out = (_distance_to_squares(padded)[1:-1, 1:-1] * res).astype(np.float32)
-    del padded
+    out = free_clearance(grid)
     if occ.all():  # no free square to measure to
         out[:] = -float(grid.rows + grid.cols) * res
     else:

@@ -176,7 +176,7 @@ class Replanner:
         pos = carry.state.pose[i, :2].astype(np.float64)
         discs = self._discs(i, carry, specs, t)
         grid = self._known_map(i, carry) if self.sensed else self.grids[i]
-        start = _start_cell(grid, pos, self.clearances(grid, discs))
+        start = _start_cell(grid, pos, self.clearances(grid, discs), discs)
         goal = np.asarray(specs.goal[i], dtype=np.float64)
         cells = (tuple(world_to_cell(grid, p).tolist()) for p in (start, goal))
         result = self.plans(grid, *cells, self.options[i], discs)
@@ -200,18 +200,23 @@ class Replanner:
         self.events.append((k, int(carry.steps[i]), plan.route))
 
 
-def _start_cell(grid, pos, clear) -> np.ndarray:
+def _start_cell(grid, pos, clear, discs=()) -> np.ndarray:
     """[m] where to plan from: the robot's position, or, when its cell's centre is
     inside a disc or a square (the robot stands beside a disc on a coarse grid), the
     centre of the neighbouring cell with the most clearance (``clear``: [m] per
-    cell, :func:`jaxnav.planning.costmap.clearance_with`)."""
+    cell, :func:`jaxnav.planning.costmap.clearance_with`; where no neighbour is
+    free, the signed clearance with ``discs``, the least deep inside)."""
     cell = world_to_cell(grid, pos)
     r0, c0 = int(cell[0]), int(cell[1])
     if 0 <= r0 < grid.rows and 0 <= c0 < grid.cols and clear[r0, c0] > 0:
         return pos
+    rows = range(max(r0 - 1, 0), min(r0 + 2, grid.rows))
+    cols = range(max(c0 - 1, 0), min(c0 + 2, grid.cols))
+    if not any(clear[r, c] > 0 for r in rows for c in cols):
+        clear = costmap.clearance_with(grid, discs, signed=True)
     best, where = -np.inf, pos
-    for r in range(max(r0 - 1, 0), min(r0 + 2, grid.rows)):
-        for c in range(max(c0 - 1, 0), min(c0 + 2, grid.cols)):
+    for r in rows:
+        for c in cols:
             if clear[r, c] > best:
                 best, where = clear[r, c], cell_to_world(grid, (r, c))
     return np.asarray(where, dtype=np.float64)

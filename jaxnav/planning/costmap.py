@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from jaxnav.maps.grid import GridMap, clearance_field
+from jaxnav.maps.grid import GridMap, clearance_field, free_clearance
 
 __all__ = [
     "Inflation",
@@ -88,11 +88,12 @@ class Inflation:
 
 
 def cached_clearance(grid: GridMap) -> np.ndarray:
-    """:func:`jaxnav.maps.grid.clearance_field` [m], computed once per (read-only)
-    grid object."""
+    """The clearance [m] of the free cells, 0 in the blocked ones
+    (:func:`jaxnav.maps.grid.free_clearance`: every test here reads its sign or a
+    threshold above 0), computed once per (read-only) grid object."""
     field = _FIELDS.get(grid)
     if field is None:
-        field = clearance_field(grid)
+        field = free_clearance(grid)
         field.setflags(write=False)
         _FIELDS[grid] = field
     return field
@@ -113,9 +114,12 @@ def disc_clearance(grid: GridMap, discs) -> np.ndarray | None:
     return out
 
 
-def clearance_with(grid: GridMap, discs=()) -> np.ndarray:
-    """[m] clearance of each cell centre to the map and to ``discs``."""
-    field = cached_clearance(grid)
+def clearance_with(grid: GridMap, discs=(), signed: bool = False) -> np.ndarray:
+    """[m] clearance of each cell centre to the map and to ``discs``
+    (:func:`cached_clearance`: 0 in a blocked cell, or less inside a disc; with
+    ``signed``, :func:`jaxnav.maps.grid.clearance_field`: minus the depth inside
+    a blocked cell, not remembered)."""
+    field = clearance_field(grid) if signed else cached_clearance(grid)
     near = disc_clearance(grid, discs)
     return field if near is None else np.minimum(field, near)
 
@@ -142,13 +146,14 @@ def escape_cells(grid: GridMap, blocked: np.ndarray, cells, discs=()) -> np.ndar
     out = np.zeros(grid.shape, bool)
     if blocked.all():
         return out
-    # [cells] from every cell to the nearest unblocked one
-    to_free = ndimage.distance_transform_edt(blocked)
+    to_free = None  # [cells] from every cell to the nearest unblocked one
     rr, cc = np.ogrid[: grid.rows, : grid.cols]
     for r, c in cells:
         r, c = int(r), int(c)
         inside = 0 <= r < grid.rows and 0 <= c < grid.cols
         if inside and blocked[r, c] and not grid.occupied[r, c]:
+            if to_free is None:  # only for an endpoint in the zone
+                to_free = ndimage.distance_transform_edt(blocked)
             reach = to_free[r, c] + 1.0
             out |= ((rr - r) ** 2 + (cc - c) ** 2 <= reach * reach) & ~grid.occupied
     return out & blocked & (clearance_with(grid, discs) > 0)

@@ -22,7 +22,7 @@ from collections import OrderedDict
 
 import numpy as np
 
-from jaxnav.maps.grid import GridMap, clearance_field, make_grid, remembered
+from jaxnav.maps.grid import GridMap, free_clearance, make_grid, remembered
 from jaxnav.planning.geometry import drop_repeats, turning_points
 from jaxnav.types import KeyNodes
 
@@ -110,10 +110,11 @@ _CENTRES_KEPT = 8  # maps: replanning asks again and again for the same one
 
 
 def _centre_clearance(occ: np.ndarray) -> np.ndarray:
-    """Exact clearance [cells] at the cell centres of ``occ`` (float64, read-only),
-    computed once per occupancy (a replanning mission's static map)."""
+    """Exact clearance [cells] at the free cell centres of ``occ``, 0 at the blocked
+    ones (float64, read-only; a sample in a blocked cell is too close at any margin
+    above 0), computed once per occupancy (a replanning mission's static map)."""
     def field(o):
-        return clearance_field(make_grid(o)).astype(float)
+        return free_clearance(make_grid(o)).astype(float)
 
     return remembered(_CENTRES, _CENTRES_KEPT, occ, field)
 

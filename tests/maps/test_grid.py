@@ -17,6 +17,7 @@ from jaxnav.maps.grid import (
     check_resolution,
     clearance_at,
     clearance_field,
+    free_clearance,
     in_bounds,
     inflate,
     is_free,
@@ -151,6 +152,17 @@ def test_clearance_matches_brute_force_on_random_maps(occ):
     np.testing.assert_allclose(
         clearance_field(make_grid(occ)), _brute_clearance(occ, 1.0), atol=1e-5
     )
+
+
+@settings(deadline=None, max_examples=30)
+@given(occ=arrays(bool, st.tuples(st.integers(1, 7), st.integers(1, 7))))
+def test_free_clearance_is_the_brute_force_clearance_of_free_cells_and_0_inside(occ):
+    grid = GridMap(occ, resolution=0.15)
+    free = free_clearance(grid)
+    want = np.where(occ, 0.0, _brute_clearance(occ, 0.15))
+    np.testing.assert_allclose(free, want, atol=1e-6)
+    assert free.dtype == np.float32
+    assert np.all(free[~occ] >= 0.075 - 1e-6)  # half a cell at least: the sign tells
 
 
 def test_clearance_of_a_map_seen_before_is_its_own_among_others():

@@ -90,3 +90,49 @@ def test_a_pools_lanes_share_the_replanners_memory(asked):
     _, again = rp(jax.tree.map(np.array, carry), jax.tree.map(np.array, specs))
     np.testing.assert_array_equal(again.keys.xy, full.keys.xy)
     assert rp.plans.cache_info().misses == 3  # searched again (its counts restart)
+
+
+def _signed_brute(occ: np.ndarray, res: float, discs) -> np.ndarray:
+    """Reference: signed clearance [m] of each centre (minus the depth inside a
+    blocked cell; the border blocked), by brute force over squares, with discs."""
+    pad = np.pad(occ, 1, constant_values=True)
+    cells = np.argwhere(np.ones_like(pad)).astype(float)
+    out = np.zeros(occ.shape)
+    for r, c in np.ndindex(occ.shape):
+        other = cells[pad.ravel() != occ[r, c]]
+        gap = np.maximum(np.abs(other - (r + 1.0, c + 1.0)) - 0.5, 0.0)
+        d = np.hypot(gap[:, 0], gap[:, 1]).min() * res
+        out[r, c] = -d if occ[r, c] else d
+        x, y = (c + 0.5) * res, (r + 0.5) * res
+        for dx, dy, rad in discs:
+            out[r, c] = min(out[r, c], np.hypot(x - dx, y - dy) - rad)
+    return out
+
+
+@pytest.mark.parametrize("where", ["deep in a block", "beside a disc"])
+def test_a_start_with_no_free_neighbour_is_the_least_deep_one(where):
+    # the replanner's clearance is 0 in every blocked cell (its tests read the sign);
+    # where no neighbour is free, the start is the neighbour least deep inside
+    from jaxnav.maps.grid import GridMap, cell_to_world
+    from jaxnav.mission.replan import _start_cell
+    from jaxnav.planning import costmap
+
+    occ = np.zeros((9, 10), bool)
+    occ[2:7, 2:6] = True  # a 5 x 4 block
+    res = 0.5
+    grid = GridMap(occ, resolution=res)
+    if where == "deep in a block":
+        cell, discs = (5, 4), ()  # its first neighbour (4, 3) is deeper
+    else:  # in the block's corner, a disc over the free cells beside it
+        cell, discs = (2, 5), ((3.0, 1.0, 1.0),)
+    pos = cell_to_world(grid, cell)
+    clear = costmap.clearance_with(grid, discs)
+    assert np.all(clear[occ] <= 0)
+    got = _start_cell(grid, pos, clear, discs)
+    ref = _signed_brute(occ, res, discs)
+    r0, c0 = cell
+    near = [(r, c) for r in range(r0 - 1, r0 + 2) for c in range(c0 - 1, c0 + 2)]
+    assert all(ref[rc] <= 0 for rc in near)  # no free neighbour
+    best = max(near, key=lambda rc: ref[rc])  # the first of the largest
+    np.testing.assert_allclose(got, cell_to_world(grid, best))
+    assert ref[best] > ref[cell]  # less deep than where it stands
