@@ -313,7 +313,8 @@ def _prepare(grid: GridMap, options: AStarOptions, endpoints, discs=()):
     prepared = (
         moves,
         _move_table(grid.cols),
-        None if cost is None else array("d", cost.ravel()),  # 8 bytes a cell
+        # 8 bytes a cell, from the float64 buffer (not element by element)
+        None if cost is None else array("d", np.asarray(cost, np.float64).tobytes()),
     )
     if cacheable:
         per_grid[key] = prepared
@@ -332,6 +333,9 @@ def _search(moves, table, rows, cols, start, goal, prune, weight, cost=None):
     sr, sc = divmod(start, cols)
     s_dist = math.hypot(gr - sr, gc - sc)
     wfun = None if weight.kind == "none" else weight
+    # e^(lam K) inlined (the improved A*'s weight, called for every push)
+    lam = float(weight.lam) if weight.kind == "exp" else None
+    exp = math.exp
     arcs = _ARC_MASKS
     pop, push, sqrt, atan2, floor = (
         heapq.heappop, heapq.heappush, math.sqrt, math.atan2, math.floor,
@@ -371,6 +375,8 @@ def _search(moves, table, rows, cols, start, goal, prune, weight, cost=None):
                 h = sqrt(ex * ex + ey * ey)
                 if wfun is None:
                     push(heap, (ng + h, h, nb))
+                elif lam is not None:
+                    push(heap, (ng + exp(min(lam * (h / s_dist), _MAX_EXP)) * h, h, nb))
                 else:
                     push(heap, (ng + wfun(h / s_dist) * h, h, nb))
     return None, expanded
