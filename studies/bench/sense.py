@@ -18,7 +18,10 @@ Rows, all in the same run (2-core CPU figures: docs/benchmarks.md):
   gives the share of its lane-steps spent on missions already done
   (:func:`jaxnav.batch.idle_lane_share`).
 
-Each timing is the fastest of ``--repeats`` calls after one that compiles.
+Each timing is the fastest of ``--repeats`` calls after one that compiles; the
+mission rows are all compiled first and then timed in turns (each round times each
+row once), so that the machine's speed, which wanders by minutes, weighs on the
+known and the sensed rows alike.
 
 Usage: python studies/bench/sense.py [--quick] [--json FILE] [--worlds N] [--runs N]
 [--blocks]
@@ -143,10 +146,12 @@ def _split(n: int, runs: int) -> list[int]:
     return [len(r) for r in np.array_split(np.arange(n), runs) if len(r)]
 
 
-def _missions(grids, mode: str, beams: int, rate: float | None, repeats: int,
-              blocks: bool = False, runs: int = 1):
-    """Robot-steps/s of one BARN mission per grid (the jackal, the paper's
-    weights), run as a sweep runs them."""
+def _missions(grids, mode: str, beams: int, rate: float | None, blocks: bool = False,
+              runs: int = 1):
+    """``(run, row)`` of one BARN mission per grid (the jackal, the paper's
+    weights), run as a sweep runs them: ``run()`` runs them (compiled here, by a
+    first call), ``row(seconds)`` is the bench's row of the last run timed at
+    ``seconds``."""
     robot_f = presets.JACKAL_ROBOT
     planner = Planner(map=mode)
     dwa = planner.dwa_config(presets.jackal_config())
@@ -216,28 +221,44 @@ def _missions(grids, mode: str, beams: int, rate: float | None, repeats: int,
         run.met = met
         return met.steps
 
-    secs = _best(run, repeats)
-    met = run.met
-    steps = int(np.sum(met.steps))
-    return {
-        "row": "missions",
-        "map": mode,
-        "beams": beams if sensed else None,
-        "rate_hz": (rate or 1.0 / dwa.dt) if sensed else None,
-        "missions": len(grids),
-        "robot_steps": steps,
-        "seconds": secs,
-        "robot_steps_per_s": steps / secs,
-        "success": float(np.mean(met.success)),
-        "replans": int(np.sum(met.n_replans)),
-        "idle_lane_share": batch.idle_lane_share(
-            met.steps, batch.CPU_BLOCK, SENSED_CHUNK if sensed else 100,
-            slices=None if blocks else _split(len(grids), runs),
-        ),
-        "idle_lane_share_blocks": batch.idle_lane_share(
-            met.steps, batch.CPU_BLOCK, SENSED_CHUNK if sensed else 100
-        ),
-    }
+    def row(secs: float) -> dict:
+        met = run.met
+        steps = int(np.sum(met.steps))
+        return {
+            "row": "missions",
+            "map": mode,
+            "beams": beams if sensed else None,
+            "rate_hz": (rate or 1.0 / dwa.dt) if sensed else None,
+            "missions": len(grids),
+            "robot_steps": steps,
+            "seconds": secs,
+            "robot_steps_per_s": steps / secs,
+            "success": float(np.mean(met.success)),
+            "replans": int(np.sum(met.n_replans)),
+            "idle_lane_share": batch.idle_lane_share(
+                met.steps, batch.CPU_BLOCK, SENSED_CHUNK if sensed else 100,
+                slices=None if blocks else _split(len(grids), runs),
+            ),
+            "idle_lane_share_blocks": batch.idle_lane_share(
+                met.steps, batch.CPU_BLOCK, SENSED_CHUNK if sensed else 100
+            ),
+        }
+
+    jax.block_until_ready(run())  # compile and warm up
+    return run, row
+
+
+def _interleaved(runs, repeats: int) -> list[float]:
+    """The fastest of ``repeats`` timings [s] of each of ``runs``, taken in turns
+    (each round times every run once), so that the machine's speed, which wanders
+    by minutes, weighs on every row alike."""
+    best = [math.inf] * len(runs)
+    for _ in range(repeats):
+        for i, fn in enumerate(runs):
+            t0 = time.perf_counter()
+            jax.block_until_ready(fn())
+            best[i] = min(best[i], time.perf_counter() - t0)
+    return best
 
 
 def main():
@@ -263,9 +284,11 @@ def main():
             ("sensed", 360, 5.0),
             ("sensed", 180, 5.0),
         ]
-    for mode, beams, rate in configs:
-        rows.append(_missions(grids, mode, beams, rate, args.repeats, args.blocks,
-                              args.runs))
+    # every row compiled first, then timed in turns
+    built = [_missions(grids, mode, beams, rate, args.blocks, args.runs)
+             for mode, beams, rate in configs]  # fmt: skip
+    secs = _interleaved([fn for fn, _ in built], args.repeats)
+    rows += [row(t) for (_, row), t in zip(built, secs, strict=True)]
     known = next(r for r in rows if r.get("map") == "known")["robot_steps_per_s"]
     dwa = next(r for r in rows if r["row"].startswith("bare"))["robot_steps_per_s"]
     print(
