@@ -13,9 +13,10 @@ time ``t = k dt``:
    obstacles come from the clearance map.
 3. Guidance (:mod:`jaxnav.mission.aids`): the target is the current key node or, by
    ``Aids.guidance``, the route look-ahead point.
-4. :func:`jaxnav.control.dwa.select_control` steers toward the target, unless a
-   recovery mode (rotate, back up, wait, evade a disc on a collision course)
-   commands instead, and
+4. :func:`jaxnav.control.dwa.select_control` steers toward the target (a sensed
+   batch steers only its running missions once they are at most a sixteenth of
+   it), unless a recovery mode (rotate, back up, wait, evade a disc on a collision
+   course) commands instead, and
    :func:`jaxnav.control.dynamics.step` advances the robot by ``dt``.
 5. The robot advances to the next key node when within ``switch_radius`` of the
    current one, or once it has passed it (nearer the next node than the current one
@@ -103,7 +104,8 @@ _GATHER_SHARE = 0.125
 # of its robots take one (the missions still running at the end of a refilled run,
 # a lidar slower than the loop) are computed for those robots alone: the scan costs
 # about five DWA steps, the field one and a half; a refilled run's last mission or
-# two (a timeout among them) often run alone for a third of its calls
+# two (a timeout among them) often run alone for a third of its calls, so a sensed
+# batch also steers (the DWA) its running missions alone at the smallest share
 _SCAN_SHARES = (0.0625, 0.25, 0.5)
 
 
@@ -455,7 +457,19 @@ def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg, world
     threat = help_.threats(pos, seen.xy, vel_now, seen.radius, visible, need)
     evading = aids.evade & jnp.any(threat)
     # 4. control: the DWA, or the command of a recovery mode
-    vel, info = dwa.select_control(c.state, target, seen, view, weights, robot, cfg.dwa)
+    if cfg.sensor is None:
+        vel, info = dwa.select_control(
+            c.state, target, seen, view, weights, robot, cfg.dwa
+        )
+    else:  # a done mission's step is discarded: a run's tail steers its last alone
+
+        def steer(*args):
+            return dwa.select_control(*args, cfg.dwa)
+
+        args = (c.state, target, seen, view, weights, robot)
+        idle = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype),
+                            jax.eval_shape(steer, *args))  # fmt: skip
+        vel, info = _only(cfg, ~c.done, steer, idle, *args, share=_SCAN_SHARES[0])
     if cfg.soft:
         soft = dwa.soft_select(info, vel, prm.temperature)
         vel = dwa.straight_through(vel, soft) if cfg.straight_through else soft

@@ -10,6 +10,8 @@ import pytest
 from jaxnav.experiments.scenario import parse_scenario
 from jaxnav.maps.clearance import bilinear, make_clearance_map
 from jaxnav.maps.occupancy import OCCUPIED, make_occupancy
+from jaxnav.mission.chunks import SENSED_CHUNK
+from jaxnav.mission.replan import Replanner
 from jaxnav.mission.result import simulate
 
 RES = 0.25
@@ -157,3 +159,50 @@ def test_a_sensed_sweep_gives_the_single_missions_rows(runs, tmp_path):
     assert row["reason"] == single.reason and row["n_replans"] >= 1
     assert row["time_s"] == pytest.approx(float(single.metrics.time_s), abs=0.25)
     assert np.isnan(row["plan_length"]) and row["plan_turns"] == -1  # no prior plan
+
+
+@pytest.mark.slow
+def test_a_sensed_runs_last_mission_is_steered_alone_as_in_the_full_batch():
+    # once the other lane's mission is done, the batch steers (its DWA) the last one
+    # alone (gathered, jaxnav.gate.when); its mission is the one it drives beside a
+    # twin that keeps the batch full
+    from jaxnav import batch
+    from jaxnav.mission.spec import config_for, scenario_spec
+
+    hall = _hall("sensed", range_max=3.0)
+    parked = parse_scenario(  # starts on its goal: done at once
+        {
+            "map": {"rows": _hall_rows(), "resolution": RES},
+            "start": {"x": 11.0, "y": 4.0},
+            "goal": {"x": 11.0, "y": 4.0},
+            "robot": {"preset": "jackal"},
+            "planner": {"map": "sensed", "max_time": 100.0, "switch_radius": 0.5},
+            "sensor": {"range_max": 3.0},
+        },
+        "parked",
+    )
+    cfg = config_for(hall)
+
+    def run(scenarios):
+        specs = [scenario_spec(sc, cfg)[0] for sc in scenarios]
+        cmaps = [make_clearance_map(sc.grid) for sc in scenarios]
+        worlds = [make_occupancy(sc.grid, (cfg.sensor.block,) * 2) for sc in scenarios]
+        rp = Replanner.for_batch(
+            [sc.grid for sc in scenarios],
+            [sc.planner.astar_options(sc.robot) for sc in scenarios],
+            cfg,
+        )
+        met, _, _ = batch.simulate_list(
+            specs, cmaps, [sc.weight_params() for sc in scenarios], cfg,
+            chunk=SENSED_CHUNK, replanner=rp, worlds=worlds,
+        )  # fmt: skip
+        return met
+
+    full, tail = run([hall, hall]), run([hall, parked])
+    assert int(tail.steps[1]) <= SENSED_CHUNK < int(tail.steps[0])  # alone after
+    assert bool(full.success[0]) and bool(tail.success[0])
+    assert int(tail.steps[0]) == int(full.steps[0])
+    for name in ("path_length", "min_clearance", "time_s"):
+        np.testing.assert_allclose(
+            getattr(tail, name)[0], getattr(full, name)[0], rtol=1e-5, atol=1e-5
+        )
