@@ -314,10 +314,8 @@ def _local_view(known, world, pos, running, cfg: MissionConfig):
             mapping.local_clearance(known, origin, resolution, pos, cfg.sensor)
         )
 
-    args = (known, world.origin, world.resolution, pos)
-    idle = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype),
-                        jax.eval_shape(local, *args))  # fmt: skip
-    return _only(cfg, running, local, idle, *args, share=_SCAN_SHARES)
+    return _for_running(cfg, running, local, known, world.origin, world.resolution,
+                        pos, share=_SCAN_SHARES)  # fmt: skip
 
 
 def _look(known, tracks, pose, steps, t, spec: MissionSpec, world, xy, on, cfg):
@@ -353,6 +351,15 @@ def _only(cfg: MissionConfig, pred, fn, default, *args, share=_GATHER_SHARE):
     if cfg.soft:
         return fn(*args)
     return when(pred, fn, default, *args, share=share)
+
+
+def _for_running(cfg: MissionConfig, running, fn, *args, share):
+    """``fn(*args)`` for a mission still ``running``, zeros of its shapes for a
+    done one (whose step is discarded): :func:`_only`, so that a batch computes
+    ``fn`` for its running robots alone where they are at most ``share`` of it."""
+    idle = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype),
+                        jax.eval_shape(fn, *args))  # fmt: skip
+    return _only(cfg, running, fn, idle, *args, share=share)
 
 
 def _nearest(seen: Obstacles, gap, k: int) -> Obstacles:
@@ -466,10 +473,8 @@ def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg, world
         def steer(*args):
             return dwa.select_control(*args, cfg.dwa)
 
-        args = (c.state, target, seen, view, weights, robot)
-        idle = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype),
-                            jax.eval_shape(steer, *args))  # fmt: skip
-        vel, info = _only(cfg, ~c.done, steer, idle, *args, share=_SCAN_SHARES[0])
+        vel, info = _for_running(cfg, ~c.done, steer, c.state, target, seen, view,
+                                 weights, robot, share=_SCAN_SHARES[0])  # fmt: skip
     if cfg.soft:
         soft = dwa.soft_select(info, vel, prm.temperature)
         vel = dwa.straight_through(vel, soft) if cfg.straight_through else soft
