@@ -57,6 +57,7 @@ __all__ = [
 ESCAPE_COST = 10.0  # step-length multiplier inside the inflated zone near an endpoint
 
 _FIELDS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_DISC_FIELDS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 @dataclass(frozen=True)
@@ -101,9 +102,16 @@ def cached_clearance(grid: GridMap) -> np.ndarray:
 
 def disc_clearance(grid: GridMap, discs) -> np.ndarray | None:
     """Float ``[rows, cols]``: distance [m] from each cell centre to the nearest
-    disc edge of ``discs`` (``(x, y, r)`` [m] each), or ``None`` without discs."""
+    disc edge of ``discs`` (``(x, y, r)`` [m] each), read-only, or ``None``
+    without discs."""
     if not len(discs):
         return None
+    # one query reads it for its blocked cells, escape cells and step costs: the
+    # last discs' field of each grid is kept (read-only)
+    key = np.asarray(discs, dtype=np.float64).tobytes()
+    last = _DISC_FIELDS.get(grid)
+    if last is not None and last[0] == key:
+        return last[1]
     res, (ox, oy) = grid.resolution, grid.origin
     x = ox + (np.arange(grid.cols) + 0.5) * res
     y = oy + (np.arange(grid.rows) + 0.5) * res
@@ -111,6 +119,8 @@ def disc_clearance(grid: GridMap, discs) -> np.ndarray | None:
     for dx, dy, r in discs:
         d = np.hypot(x[None, :] - dx, y[:, None] - dy) - r
         out = np.minimum(out, d)
+    out.setflags(write=False)
+    _DISC_FIELDS[grid] = (key, out)
     return out
 
 
@@ -156,6 +166,8 @@ def escape_cells(grid: GridMap, blocked: np.ndarray, cells, discs=()) -> np.ndar
                 to_free = ndimage.distance_transform_edt(blocked)
             reach = to_free[r, c] + 1.0
             out |= ((rr - r) ** 2 + (cc - c) ** 2 <= reach * reach) & ~grid.occupied
+    if not out.any():  # no endpoint in the zone (most queries)
+        return out
     return out & blocked & (clearance_with(grid, discs) > 0)
 
 
@@ -167,6 +179,12 @@ def disc_step_mask(grid: GridMap, clearance: float, discs, directions) -> np.nda
     segment-to-centre distance; only cells near a disc are tested)."""
     out = np.zeros(grid.shape, np.uint8)
     res, (ox, oy) = grid.resolution, grid.origin
+    # the directions on a leading axis: one array expression per disc, not one per
+    # direction (each cell's arithmetic is the same)
+    step = np.asarray(directions, dtype=float).reshape(-1, 2)
+    dr, dc = step[:, 0, None, None], step[:, 1, None, None]
+    den = dr * dr + dc * dc
+    bits = (np.uint8(1) << np.arange(len(step), dtype=np.uint8))[:, None, None]
     for x, y, r in discs:
         reach = (r + clearance) / res + 1.5  # [cells] the steps that can come close
         c = (x - ox) / res - 0.5  # the disc centre in centre coordinates
@@ -178,12 +196,10 @@ def disc_step_mask(grid: GridMap, clearance: float, discs, directions) -> np.nda
         rr, cc = np.mgrid[r0 : r1 + 1, c0 : c1 + 1].astype(float)
         limit = (r + clearance) / res
         d0 = np.hypot(cc - c, rr - q)  # at the start of each step
-        for k, (dr, dc) in enumerate(directions):
-            den = dr * dr + dc * dc
-            t = np.clip(((c - cc) * dc + (q - rr) * dr) / den, 0.0, 1.0)
-            d = np.hypot(cc + t * dc - c, rr + t * dr - q)
-            cut = (d < limit) & (d < d0 - 1e-9)
-            out[r0 : r1 + 1, c0 : c1 + 1] |= (cut << k).astype(np.uint8)
+        t = np.minimum(np.maximum(((c - cc) * dc + (q - rr) * dr) / den, 0.0), 1.0)
+        d = np.hypot(cc + t * dc - c, rr + t * dr - q)  # [k, h, w]
+        cut = (d < limit) & (d < d0 - 1e-9)
+        out[r0 : r1 + 1, c0 : c1 + 1] |= np.bitwise_or.reduce(cut * bits, axis=0)
     return out
 
 

@@ -18,6 +18,7 @@ NumPy only: :func:`pad_key_nodes` returns NumPy arrays in the
 
 from __future__ import annotations
 
+import math
 from collections import OrderedDict
 
 import numpy as np
@@ -131,9 +132,9 @@ class _Squares:
         # a blocked square whose 4 neighbours are blocked is covered by theirs
         pad = np.pad(occ, 1, constant_values=True)
         inner = pad[:-2, 1:-1] & pad[2:, 1:-1] & pad[1:-1, :-2] & pad[1:-1, 2:]
-        rc = np.argwhere(occ & ~inner)
-        self.y0 = rc[:, 0].astype(float)  # lower-left corners (x = col, y = row)
-        self.x0 = rc[:, 1].astype(float)
+        # their cells (lower-left corners x = col, y = row); a segment's are those
+        # of a window of this mask
+        self.edge = occ & ~inner
         # the sound line-of-sight pre-filter: exact clearance [cells] at the centres
         self.centre = _centre_clearance(occ)
         if len(self.discs):
@@ -155,33 +156,38 @@ class _Squares:
         if len(self.discs):  # discs: distance from their centres, less the radius
             den = max(dx * dx + dy * dy, 1e-300)
             cx, cy, r = self.discs.T
-            t = np.clip(((cx - ax) * dx + (cy - ay) * dy) / den, 0.0, 1.0)
+            t = ((cx - ax) * dx + (cy - ay) * dy) / den
+            t = np.minimum(np.maximum(t, 0.0), 1.0)
             gap = np.hypot(ax + t * dx - cx, ay + t * dy - cy) - r
             border = min(border, float(gap.min()))
-        # squares within reach of the segment's bounding box
-        lo_x, hi_x = min(ax, b[0]) - reach - 1.0, max(ax, b[0]) + reach
-        lo_y, hi_y = min(ay, b[1]) - reach - 1.0, max(ay, b[1]) + reach
-        sel = (self.x0 >= lo_x) & (self.x0 <= hi_x) & (self.y0 >= lo_y)
-        sel &= self.y0 <= hi_y
-        if not sel.any():
+        # squares within reach of the segment's bounding box: x0 in [lo_x, hi_x],
+        # y0 in [lo_y, hi_y]
+        c0 = max(math.ceil(min(ax, b[0]) - reach - 1.0), 0)
+        c1 = min(math.floor(max(ax, b[0]) + reach), self.cols - 1)
+        r0 = max(math.ceil(min(ay, b[1]) - reach - 1.0), 0)
+        r1 = min(math.floor(max(ay, b[1]) + reach), self.rows - 1)
+        if c0 > c1 or r0 > r1:
             return border
-        x0, y0 = self.x0[sel][:, None], self.y0[sel][:, None]
+        rs, cs = np.nonzero(self.edge[r0 : r1 + 1, c0 : c1 + 1])
+        if not len(rs):
+            return border
+        x0, y0 = (cs + c0).astype(float)[:, None], (rs + r0).astype(float)[:, None]
         x1, y1 = x0 + 1.0, y0 + 1.0
         # dist(a + t d, square) is convex in t and, piecewise, 0, a squared linear
         # function or the squared distance to a corner: its minimum over [0, 1] is at
         # an end, where x(t) or y(t) crosses an edge line, or at a corner's projection
+        # (each square's edges and corners on a trailing axis)
+        ex, ey = np.hstack([x0, x1]), np.hstack([y0, y1])
         cand = [np.zeros_like(x0), np.ones_like(x0)]
         den = dx * dx + dy * dy
-        for ex in (x0, x1):
-            if dx != 0.0:
-                cand.append((ex - ax) / dx)
-            for ey in (y0, y1):
-                if den > 0.0:
-                    cand.append(((ex - ax) * dx + (ey - ay) * dy) / den)
-        for ey in (y0, y1):
-            if dy != 0.0:
-                cand.append((ey - ay) / dy)
-        t = np.clip(np.concatenate(cand, axis=1), 0.0, 1.0)
+        if dx != 0.0:
+            cand.append((ex - ax) / dx)
+        if den > 0.0:
+            corner = ((ex - ax) * dx)[:, :, None] + ((ey - ay) * dy)[:, None, :]
+            cand.append(corner.reshape(-1, 4) / den)
+        if dy != 0.0:
+            cand.append((ey - ay) / dy)
+        t = np.minimum(np.maximum(np.hstack(cand), 0.0), 1.0)
         px, py = ax + t * dx, ay + t * dy
         ox = np.maximum(np.maximum(x0 - px, px - x1), 0.0)
         oy = np.maximum(np.maximum(y0 - py, py - y1), 0.0)

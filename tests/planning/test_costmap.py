@@ -53,6 +53,21 @@ def test_disc_step_mask_removes_steps_that_pass_a_disc_between_two_centres():
     assert n_cut > 0 and mask[3, 3] >> 1 & 1
 
 
+def test_disc_clearance_is_each_query_s_own_on_one_grid():
+    # a grid remembers its last discs' field: asking in turn for other discs on the
+    # same grid, and for the first ones again, gives each its own brute-force field
+    grid = make_grid(np.zeros((6, 8), bool), 0.5)
+    xy = cell_to_world(grid, np.argwhere(np.ones((6, 8), bool)))
+    queries = ([(1.0, 1.0, 0.2)], [(2.0, 0.5, 0.3), (0.5, 2.5, 0.1)],
+               ((2.0, 0.5, 0.3),), [(1.0, 1.0, 0.2)])  # fmt: skip
+    for discs in queries:
+        want = np.min([np.hypot(*(xy - d[:2]).T) - d[2] for d in discs], axis=0)
+        got = costmap.disc_clearance(grid, discs)
+        np.testing.assert_allclose(got, want.reshape(6, 8), rtol=0, atol=1e-12)
+        assert not got.flags.writeable
+    assert costmap.disc_clearance(grid, ()) is None
+
+
 def test_a_start_inside_the_inflated_zone_is_planned_out_of():
     occ = np.zeros((7, 12), bool)
     occ[0, :] = occ[-1, :] = True
