@@ -14,7 +14,7 @@ from jax import lax
 
 from jaxnav.types import ClearanceMap
 
-__all__ = ["lookup_clearance", "bilinear", "prepare", "materialize"]
+__all__ = ["lookup_clearance", "bilinear", "prepare", "materialize", "clamp"]
 
 # float32 n in [0, 2**23) -> uint32 n exactly: bits(n + 2**23) - bits(2**23)
 _MAGIC = np.float32(2.0**23)
@@ -34,9 +34,10 @@ def lookup_clearance(cmap: ClearanceMap, xy):
     return bilinear(cmap, xy[..., 0], xy[..., 1])
 
 
-def _clamp(a, lo, hi):
-    """``a`` clamped to ``[lo, hi]`` by selects (finite ``a``): XLA:CPU's min/max
-    propagate NaN, which costs several instructions per scalar at every point."""
+def clamp(a, lo, hi):
+    """``a`` (any shape) clamped to ``[lo, hi]`` by selects (finite ``a``): XLA:CPU's
+    min/max propagate NaN, which costs several instructions per scalar at every
+    point."""
     a = jnp.where(a > lo, a, lo)
     return jnp.where(a < hi, a, hi)
 
@@ -55,8 +56,8 @@ def bilinear(cmap: ClearanceMap, x, y, uv=None):
     inv = 1.0 / cmap.resolution
     if uv is None:
         uv = ((x - cmap.origin[0]) * inv - 0.5, (y - cmap.origin[1]) * inv - 0.5)
-    u = _clamp(uv[0], 0.0, cols - 1.0)  # column coordinate
-    s = _clamp(uv[1], 0.0, rows - 1.0)  # row coordinate
+    u = clamp(uv[0], 0.0, cols - 1.0)  # column coordinate
+    s = clamp(uv[1], 0.0, rows - 1.0)  # row coordinate
     c0 = jnp.floor(u)
     c0 = jnp.where(c0 < cols - 2.0, c0, cols - 2.0)
     r0 = jnp.floor(s)

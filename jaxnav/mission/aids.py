@@ -23,9 +23,10 @@ them, and with all of them off it is the paper's loop.
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
-from jaxnav.control.clearance import lookup_clearance
+from jaxnav.control.clearance import clamp, lookup_clearance
 from jaxnav.control.dynamics import sinc, wrap_angle
 from jaxnav.types import ClearanceMap, Route
 
@@ -53,6 +54,9 @@ DRIVE, ROTATE, BACKUP, WAIT, EVADE = range(5)
 MODES = ("drive", "rotate", "backup", "wait", "evade")
 N_SIGHT = 12  # clearance samples of a line-of-sight check
 N_AHEAD = 24  # route points examined ahead of the robot
+# ... of which the look-ahead point's search always tests the first (3 m of a route
+# at its 0.25 m spacing: a robot at up to 1.5 m/s with the planner's defaults)
+N_NEAR = 12
 WAIT_HORIZON = 4.0  # [s] how far ahead a crossing disc is predicted
 FLEE_HORIZON = 6.0  # [s] how far ahead EVADE predicts its arcs and the threats
 _FLEE_STEPS = 12
@@ -67,7 +71,10 @@ def _disc_segment_gap(a, b, xy, radius, on):
     """f32[n]: distance from segment ``a -> b`` to each disc's edge (``_FAR`` off)."""
     d = b - a
     den = jnp.maximum(jnp.sum(d * d), 1e-12)
-    t = jnp.clip(((xy - a[None]) @ d) / den, 0.0, 1.0)
+    # the projection as products and a select clamp, not a matrix product and
+    # min/max (XLA:CPU runs a small dot apart from its fusion)
+    rel = xy - a[None]
+    t = clamp((rel[:, 0] * d[0] + rel[:, 1] * d[1]) / den, 0.0, 1.0)
     near = a[None] + t[:, None] * d[None]
     gap = jnp.sqrt(jnp.sum((xy - near) ** 2, axis=1)) - radius
     return jnp.where(on, gap, _FAR)
@@ -113,16 +120,32 @@ def route_index(pos, idx, route: Route):
     return j[jnp.argmin(d2)].astype(jnp.int32)  # int32 also under x64
 
 
-def look_ahead(pos, idx, route: Route, cmap, need, xy, radius, on, lookahead):
+def look_ahead(pos, idx, route: Route, cmap, need, xy, radius, on, lookahead,
+               only=None):  # fmt: skip
     """``(target, seen)``: the look-ahead point of :func:`route_target` from the
     route index ``idx`` (the line-of-sight tests of :data:`N_AHEAD` segments, the
-    costly part of guidance, which a loop does only where it steers by the route)."""
+    costly part of guidance, which a loop does only where it steers by the route).
+
+    The points beyond the first :data:`N_NEAR` matter only where ``lookahead``
+    reaches past them (a fast robot's): ``only(pred, fn, default, *args)`` tests
+    them, ``fn(*args)`` where ``pred`` holds (a batch's gate,
+    :func:`jaxnav.gate.when`, which skips them for the robots that do not reach
+    so far); ``None``: everywhere. Either gives the same point.
+    """
     j = jnp.minimum(idx + jnp.arange(N_AHEAD), route.n_valid - 1)
     pts = route.xy[j]
     within = route.s[j] - route.s[idx] <= lookahead
     here = lookup_clearance(cmap, pos)
     need = jnp.minimum(need, here - 0.02)
-    clear = jnp.stack([segment_clear(cmap, pos, p, need, xy, radius, on) for p in pts])
+    # the segments on one axis: one gather of their samples, not one per segment
+    sight = jax.vmap(segment_clear, in_axes=(None, None, 0, None, None, None, None))
+    near = sight(cmap, pos, pts[:N_NEAR], need, xy, radius, on)
+    args = (cmap, pos, pts[N_NEAR:], need, xy, radius, on)
+    if only is None:
+        far = sight(*args)
+    else:
+        far = only(within[N_NEAR], sight, jnp.zeros(N_AHEAD - N_NEAR, bool), *args)
+    clear = jnp.concatenate([near, far])
     away = jnp.sum((pts - pos[None]) ** 2, axis=1) >= _MIN_AHEAD**2
     ok = within & clear & away
     k = jnp.where(ok, jnp.arange(N_AHEAD), -1).max()  # the farthest ok point

@@ -455,8 +455,9 @@ def _step(c: MissionCarry, spec: MissionSpec, cmap, weights: Weights, cfg, world
 
     def look(pos, route_idx, route, view, sight, xy, radius, visible, reach):
         return help_.look_ahead(
-            pos, route_idx, route, view, sight, xy, radius, visible, reach
-        )[0]
+            pos, route_idx, route, view, sight, xy, radius, visible, reach,
+            only=functools.partial(_only, cfg),
+        )[0]  # fmt: skip
 
     look_xy = _only(cfg, use_look, look, key_xy, pos, route_idx, spec.route, view,
                     sight, seen.xy, seen.radius, visible, reach)  # fmt: skip

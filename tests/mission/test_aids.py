@@ -225,3 +225,49 @@ def test_every_failure_class_has_a_constructed_case_above():
               "stalled at a static obstacle", "stuck in open space",
               "blocked by a dynamic obstacle"}  # fmt: skip
     assert set(FAILURES) == tested | {"none"}
+
+
+@pytest.mark.parametrize("far_share", [0.0, 0.05, 0.5])
+def test_the_look_ahead_point_is_the_same_when_a_batch_tests_the_far_points_only_where_they_are_reached(far_share):  # noqa: E501
+    # robots on a bent route among random discs; those whose reach passes the first
+    # N_NEAR points (far_share of them) are the ones the gate tests further
+    import jax.numpy as jnp
+
+    from jaxnav import gate
+    from jaxnav.maps.grid import make_grid
+    from jaxnav.mission import aids
+    from jaxnav.mission.spec import make_route
+
+    grid = make_grid(np.zeros((48, 48), bool), 0.25)
+    cmap = make_clearance_map(grid)
+    route = jax.tree.map(jnp.asarray, make_route([(1.0, 1.0), (7.0, 2.0), (9.0, 10.0)],
+                                                 128))  # fmt: skip
+    rng = np.random.default_rng(int(100 * far_share))
+    n = 40
+    far = rng.random(n) < far_share
+    spacing = float(route.s[1] - route.s[0])
+    reach = np.where(far, rng.uniform(aids.N_NEAR + 0.5, aids.N_AHEAD, n),
+                     rng.uniform(0.5, aids.N_NEAR - 0.5, n)) * spacing  # fmt: skip
+    xy = np.asarray(route.xy)
+    pos = xy[None, 0] + rng.normal(0.0, 0.2, (n, 2))
+    discs = xy[rng.integers(2, 30, (n, 3))] + rng.normal(0.0, 0.3, (n, 3, 2))
+    radius = rng.uniform(0.1, 0.3, (n, 3))
+    on = rng.random((n, 3)) < 0.5
+    args = jax.tree.map(jnp.asarray, (pos, reach, discs, radius, on))
+
+    def point(pos, reach, xy, r, on, gated):
+        def only(pred, fn, default, *a):
+            return gate.when(pred, fn, default, *a, share=0.125)
+
+        return aids.look_ahead(pos, jnp.int32(0), route, cmap, jnp.float32(0.3), xy,
+                               r, on, reach, only=only if gated else None)  # fmt: skip
+
+    got = jax.jit(jax.vmap(lambda *a: point(*a, gated=True)))(*args)
+    want = jax.jit(jax.vmap(lambda *a: point(*a, gated=False)))(*args)
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1], want[1])
+    # the far robots aim beyond the first N_NEAR points, which the gate tested
+    d = np.linalg.norm(xy[None] - np.asarray(got[0])[:, None], axis=2)
+    index = d.argmin(axis=1)
+    assert (index[far & np.asarray(got[1])] >= aids.N_NEAR).any() == bool(far.any())
+    assert (index[~far] < aids.N_NEAR).all()
