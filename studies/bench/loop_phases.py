@@ -33,9 +33,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import functools
-import json
-import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -54,6 +51,7 @@ from jaxnav.mission.spec import MissionConfig
 from jaxnav.types import Obstacles, State
 
 sys.path.insert(0, str(Path(__file__).parent))
+from environment import environment, write_json  # noqa: E402
 from mission import _map, make_specs  # noqa: E402  (the bench's own missions)
 
 ROBOT = presets.paper_robot()
@@ -102,7 +100,7 @@ def _fake_route_target(pos, idx, route, *args):
     return idx, route.xy[idx], jnp.bool_(True)
 
 
-def _fake_look_ahead(pos, idx, route, *args):
+def _fake_look_ahead(pos, idx, route, *args, only=None):
     return route.xy[idx], jnp.bool_(True)
 
 
@@ -265,13 +263,10 @@ def main():
         print(f"  {'the rest':20s} {100 * rest:5.1f} %")
     out = {
         "rows": rows,
-        "jax": jax.__version__,
-        "backend": jax.default_backend(),
-        "cpu_count": os.cpu_count(),
-        "platform": platform.platform(),
+        **environment(),
     }
     if args.json:
-        Path(args.json).write_text(json.dumps(out, indent=2))
+        write_json(args.json, out)
 
 
 if __name__ == "__main__":

@@ -23,14 +23,12 @@ Usage: python studies/bench/mission.py [--quick] [--json FILE]
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import time
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+from environment import environment, write_json  # (this folder)
 
 from jaxnav import batch, presets
 from jaxnav.experiments.scenario import ObstacleSpec
@@ -188,15 +186,10 @@ def main():
         )
     out = {
         "rows": rows,
-        "jax": jax.__version__,
-        "numpy": np.__version__,
-        "backend": jax.default_backend(),
-        "cpu_count": os.cpu_count(),
-        "platform": platform.platform(),
+        **environment(),
     }
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(out, f, indent=2)
+        write_json(args.json, out)
 
 
 if __name__ == "__main__":

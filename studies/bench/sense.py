@@ -30,10 +30,7 @@ Usage: python studies/bench/sense.py [--quick] [--json FILE] [--worlds N] [--run
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import os
-import platform
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -41,6 +38,7 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
+from environment import environment, write_json  # (this folder)
 
 from jaxnav import batch, presets
 from jaxnav.maps import barn
@@ -320,14 +318,10 @@ def main():
     out = {
         "rows": rows,
         "source": source,
-        "jax": jax.__version__,
-        "numpy": np.__version__,
-        "backend": jax.default_backend(),
-        "cpu_count": os.cpu_count(),
-        "platform": platform.platform(),
+        **environment(),
     }
     if args.json:
-        Path(args.json).write_text(json.dumps(out, indent=2))
+        write_json(args.json, out)
 
 
 if __name__ == "__main__":
