@@ -52,6 +52,7 @@ import itertools
 from typing import NamedTuple
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
@@ -228,12 +229,30 @@ def simulate_missions(
         ``(metrics, trajectories)``: :class:`~jaxnav.mission.loop.MissionMetrics`
         with leaves ``[W, R, ...]`` and f32[W, R, max_steps + 1, 6]. No replanning
         (:func:`simulate_flat` serves it between chunks).
+
+    The ``W x R`` missions run as one flat batch, weight-major, so each row is the
+    one :func:`simulate_flat` gives that mission in a batch of the same lanes, bit
+    for bit. A second vmap over the weights would make the loop's gated aids
+    (:func:`jaxnav.gate.when`: a branch chosen per batch) compute every branch,
+    every step (it ran at a third to a half of the flat rate). With
+    ``per_robot_map`` the maps are repeated for each weight setting, as a flat
+    batch holds them (memory ``W x`` the maps).
     """
+    n_w = jax.tree.leaves(weights)[0].shape[0]
+    n_r = jax.tree.leaves(specs)[0].shape[0]
+
+    def tiled(a):  # [R, ...] -> [W * R, ...]: lane w * R + r is robot r
+        return jnp.broadcast_to(a[None], (n_w, *a.shape)).reshape(-1, *a.shape[1:])
+
+    lanes_w = jax.tree.map(lambda a: jnp.repeat(a, n_r, axis=0), weights)
+    maps = (cmap, world)
+    if per_robot_map:
+        maps = jax.tree.map(tiled, maps)
     one = functools.partial(_mission_one, cfg=cfg)
-    map_axis = 0 if per_robot_map else None
-    over_robots = jax.vmap(one, in_axes=(0, map_axis, None))
-    over_weights = jax.vmap(over_robots, in_axes=(None, None, 0))
-    return over_weights(specs, (cmap, world), weights)
+    out = jax.vmap(one, in_axes=(0, 0 if per_robot_map else None, 0))(
+        jax.tree.map(tiled, specs), maps, lanes_w
+    )
+    return jax.tree.map(lambda a: a.reshape(n_w, n_r, *a.shape[1:]), out)
 
 
 @functools.partial(

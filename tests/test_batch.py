@@ -136,6 +136,13 @@ def test_batched_missions_equal_single_runs():
     stacked = stack_pytrees(specs)
     weights = stack_pytrees([w0, w1])
     met, traj = to_numpy(batch.simulate_missions(stacked, cmap, weights, cfg))
+    # the same lanes as one flat batch, as a sweep runs them: the same rows, bit for
+    # bit (weight-major: lane 2 i + j is weight setting i, robot j)
+    lanes = jax.tree.map(lambda a: np.concatenate([a, a]), stacked)
+    lane_w = jax.tree.map(lambda a: np.repeat(a, 2), weights)
+    smet, _, _ = batch.simulate_flat(lanes, cmap, lane_w, cfg, chunk=200)
+    for name, got, want in zip(met._fields, met, smet, strict=True):
+        np.testing.assert_array_equal(np.reshape(got, np.shape(want)), want, name)
     # over different maps padded to a common shape, as a flat early-exit batch
     bigger = make_clearance_map(room_scenario().grid.with_occupancy(np.zeros((12, 18))))
     common = (bigger.field.shape[0] + 4, bigger.field.shape[1] + 4)  # pads all four
