@@ -19,6 +19,9 @@ gets what the select gives it: ``fn`` is the same per-robot computation however
 many robots a branch runs (XLA compiles each branch on its own, so a result may
 differ in its last bit where XLA vectorizes a function differently; the mission
 tables are checked to be identical, tests/test_regression.py).
+The rule batches one vmap: under a second one (a batch of batches) the branch index
+is itself batched, and XLA computes every branch for every robot, so a batch of
+missions is one flat axis (:func:`jaxnav.batch.simulate_missions`).
 Used for the sensed loop's scan, which a lidar slower than the control loop skips
 on most steps, and for the loop's aids that only some robots need on a step. Not
 for what is differentiated (``jax.custom_batching.custom_vmap`` has no

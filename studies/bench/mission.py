@@ -12,10 +12,13 @@ full DWA step, motion and event checks. Rows, all in the same run:
 * ``aids``: every planning aid on (``jaxnav.mission.planner.Planner()``: route
   guidance, recovery, configuration-space plans), in chunks, replanned on the host
   between them when a mission asks;
+* ``aids, no replanner``: the same missions with no replanner (their requests
+  dropped: the compiled step alone, on trajectories that differ after a request);
 * the bare DWA step at the same batch (``jaxnav.batch.select_controls_flat``),
 
-and the share of the aids row's lane-steps spent on missions that had already
-arrived (``idle_lane_share``, :func:`jaxnav.batch.idle_lane_share`).
+the host's time serving the aids row's requests (``aids_replan_host_s``, in its
+fastest run) and the share of the aids row's lane-steps spent on missions that had
+already arrived (``idle_lane_share``, :func:`jaxnav.batch.idle_lane_share`).
 
 Usage: python studies/bench/mission.py [--quick] [--json FILE]
 """
@@ -79,14 +82,33 @@ def make_specs(grid, n, cfg, planner, seed=0):
     return stack_pytrees(specs), opts
 
 
-def _time(fn, repeats):
+def _time(fn, repeats, spent=None):
+    """Best wall time [s] of ``repeats`` runs after a warm-up; with ``spent`` (a
+    replanner class), also its host time [s] in that run."""
     jax.block_until_ready(fn())  # compile + warm up
-    best = np.inf
+    best, host = np.inf, 0.0
     for _ in range(repeats):
+        if spent is not None:
+            spent.spent = 0.0
         t0 = time.perf_counter()
         jax.block_until_ready(fn())
-        best = min(best, time.perf_counter() - t0)
-    return best
+        t = time.perf_counter() - t0
+        if t < best:
+            best, host = t, (spent.spent if spent is not None else 0.0)
+    return (best, host) if spent is not None else best
+
+
+class _TimedReplanner(Replanner):
+    """A replanner that adds its time serving requests [s] to ``spent``."""
+
+    spent = 0.0
+
+    def __call__(self, carry, specs):
+        t0 = time.perf_counter()
+        try:
+            return super().__call__(carry, specs)
+        finally:
+            _TimedReplanner.spent += time.perf_counter() - t0
 
 
 def main():
@@ -122,15 +144,19 @@ def main():
             return batch.simulate_flat(s, cmap, w, cfg, chunk=50)[0]
 
         def run_aids(s=aided, w=wflat, cfg=cfgs[aids], b=b, opts=opts):
-            replanner = Replanner.for_batch([grid] * b, [opts] * b, cfg)
+            replanner = _TimedReplanner.for_batch([grid] * b, [opts] * b, cfg)
             met = batch.simulate_flat(s, cmap, w, cfg, chunk=50, replanner=replanner)
             run_aids.replans = int(np.sum(met[0].n_replans))
             run_aids.idle = batch.idle_lane_share(met[0].steps, block=b, chunk=50)
             return met[0]
 
+        def run_unplanned(s=aided, w=wflat, cfg=cfgs[aids]):
+            return batch.simulate_flat(s, cmap, w, cfg, chunk=50)[0]
+
         secs = _time(run_missions, repeats)
         chunked = _time(run_chunked, repeats)
-        aided_secs = _time(run_aids, repeats)
+        aided_secs, host = _time(run_aids, repeats, spent=_TimedReplanner)
+        unplanned = _time(run_unplanned, repeats)
         # the bare DWA step at the same batch, same map, 4 active discs
         states = State(jnp.asarray(specs.start.pose), jnp.zeros((b, 2)) + 0.5)
         obs = Obstacles(
@@ -168,6 +194,9 @@ def main():
                 "chunked_robot_steps_per_s": b * steps / chunked,
                 "aids_robot_steps_per_s": b * steps / aided_secs,
                 "aids_replans": run_aids.replans,
+                "aids_replan_host_s": host,
+                "aids_seconds": aided_secs,
+                "aids_no_replanner_robot_steps_per_s": b * steps / unplanned,
                 # lane-steps of missions already done (arrived), of the aids row
                 "idle_lane_share": run_aids.idle,
                 "dwa_robot_steps_per_s": b * n_dwa / dwa_secs,
@@ -178,11 +207,14 @@ def main():
         print(
             f"B={b:5d}  steps={steps}  paper {r['robot_steps_per_s']:8.0f}  "
             f"paper, chunked {r['chunked_robot_steps_per_s']:8.0f}  aids "
-            f"{r['aids_robot_steps_per_s']:8.0f} ({r['aids_replans']} replans, idle "
-            f"lanes {r['idle_lane_share']:.3f})  robot-steps/s; bare DWA step "
-            f"{dwa:8.0f}; of it: paper (chunked) "
+            f"{r['aids_robot_steps_per_s']:8.0f} ({r['aids_replans']} replans, "
+            f"{host:.2f} s of {aided_secs:.2f} s on the host, idle lanes "
+            f"{r['idle_lane_share']:.3f})  aids, no replanner "
+            f"{r['aids_no_replanner_robot_steps_per_s']:8.0f}  robot-steps/s; bare "
+            f"DWA step {dwa:8.0f}; of it: paper (chunked) "
             f"{r['chunked_robot_steps_per_s'] / dwa:.2f}, aids "
-            f"{r['aids_robot_steps_per_s'] / dwa:.2f}"
+            f"{r['aids_robot_steps_per_s'] / dwa:.2f}, aids with no replanner "
+            f"{r['aids_no_replanner_robot_steps_per_s'] / dwa:.2f}"
         )
     out = {
         "rows": rows,
