@@ -238,8 +238,7 @@ def simulate_missions(
     ``per_robot_map`` the maps are repeated for each weight setting, as a flat
     batch holds them (memory ``W x`` the maps).
     """
-    n_w = jax.tree.leaves(weights)[0].shape[0]
-    n_r = jax.tree.leaves(specs)[0].shape[0]
+    n_w, n_r = _leading(weights, "weights"), _leading(specs, "specs")
 
     def tiled(a):  # [R, ...] -> [W * R, ...]: lane w * R + r is robot r
         return jnp.broadcast_to(a[None], (n_w, *a.shape)).reshape(-1, *a.shape[1:])
@@ -253,6 +252,15 @@ def simulate_missions(
         jax.tree.map(tiled, specs), maps, lanes_w
     )
     return jax.tree.map(lambda a: a.reshape(n_w, n_r, *a.shape[1:]), out)
+
+
+def _leading(tree, name: str) -> int:
+    """The one leading axis length of every leaf of ``tree``."""
+    sizes = {jnp.shape(a)[0] if jnp.ndim(a) else None for a in jax.tree.leaves(tree)}
+    if len(sizes) != 1 or None in sizes:
+        raise ValueError(f"{name}: every leaf needs the same leading axis, got "
+                         f"{sorted(sizes, key=str)}")  # fmt: skip
+    return sizes.pop()
 
 
 @functools.partial(

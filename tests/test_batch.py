@@ -163,6 +163,19 @@ def test_batched_missions_equal_single_runs():
     assert int(fmet.reason[3]) in range(len(REASONS) - 1)
 
 
+def test_simulate_missions_names_inputs_without_their_leading_axis():
+    cfg = MissionConfig(max_steps=4, max_key_nodes=16)
+    scenario = room_scenario()
+    specs = stack_pytrees([scenario_spec(scenario, cfg)[0]] * 2)
+    cmap = make_clearance_map(scenario.grid)
+    w = scenario.weight_params()  # one setting, no W axis
+    with pytest.raises(ValueError, match="weights: every leaf needs"):
+        batch.simulate_missions(specs, cmap, w, cfg)
+    one = scenario_spec(scenario, cfg)[0]  # one mission, no R axis
+    with pytest.raises(ValueError, match="specs: every leaf needs"):
+        batch.simulate_missions(one, cmap, stack_pytrees([w]), cfg)
+
+
 def test_map_episodes_equals_a_loop_with_shared_or_stacked_maps():
     def fn(weights, episode, cmap, scale):
         return scale * weights.heading * jnp.sum(episode) + cmap.field[0, 0]
