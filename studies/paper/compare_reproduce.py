@@ -1,9 +1,10 @@
 #!/usr/bin/env python
 """Compare two ``jaxnav reproduce`` output folders, timings masked.
 
-Every CSV, ``results.json``, ``report.md`` and ``stages/*.json`` must be equal once
-the wall-time fields are masked (``time_ms`` of the A* tables, ``wall_s``,
-``batch_wall_s``, the planner's ``time_s`` of each figure run's plan). Figures are
+Every CSV, ``results.json``, ``report.md``, ``stages/*.json`` and, with ``--barn``,
+each BARN study's ``study.json`` and Parquet rows must be equal once the wall-time
+fields are masked (``time_ms`` of the A* tables, ``wall_s``, ``batch_wall_s``, the
+planner's ``time_s`` of each figure run's plan). Figures are
 compared by what they show: every frame of each PNG and GIF decoded to pixels (the
 plotted data rendered by the same matplotlib), and byte equality is reported beside.
 
@@ -26,6 +27,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 from PIL import Image, ImageSequence
 
 MASK = "<timing>"
@@ -78,6 +80,12 @@ def _mask_report(text: str) -> str:
     return "\n".join(out)
 
 
+def _mask_rows(path: Path) -> list[dict]:
+    """A Parquet table's rows, timing columns masked."""
+    rows = pd.read_parquet(path).to_dict("records")
+    return [{k: MASK if k in _TIMING_KEYS else v for k, v in r.items()} for r in rows]
+
+
 def _frames(path: Path) -> list[np.ndarray]:
     with Image.open(path) as img:
         return [np.asarray(f.convert("RGBA")) for f in ImageSequence.Iterator(img)]
@@ -127,6 +135,10 @@ def compare(dir_a: Path, dir_b: Path) -> list[str]:
             note = f"{len(fa)} frame(s), pixels equal, bytes {bytes_}"
             lines.append(f"{'OK  ' if same else 'DIFF'} {name}: "
                          + (note if same else "pixels differ"))  # fmt: skip
+            continue
+        if suffix == ".parquet":
+            diff = _first_difference(_mask_rows(a), _mask_rows(b), name)
+            lines.append(f"DIFF {diff}" if diff else f"OK   {name} (timings masked)")
             continue
         ta, tb = a.read_text(encoding="utf-8"), b.read_text(encoding="utf-8")
         if suffix == ".csv":
