@@ -23,9 +23,11 @@ saves, over the whole step's time:
 
 The rest (events, metrics, the carry's update) is what no ablation removes. The
 bare DWA step at the same batch is measured in the same run, as is each variant's
-XLA cost analysis (flops and bytes accessed of the compiled scan).
+XLA cost analysis (flops and bytes accessed of the compiled scan). Every variant is
+compiled first and then all are timed in turns (a round times each once; the best
+of ``--repeats`` rounds), so the machine's wandering speed weighs on them alike.
 
-Usage: python studies/bench/loop_phases.py [--quick] [--json FILE]
+Usage: python studies/bench/loop_phases.py [--quick] [--repeats R] [--json FILE]
 """
 
 from __future__ import annotations
@@ -162,13 +164,18 @@ def _variant(phase: str | None, cfg, n_steps: int):
         return fn.lower(*_variant.args).compile()
 
 
-def _best(fn, args, repeats: int) -> float:
-    jax.block_until_ready(fn(*args))
-    best = np.inf
+def _best_in_turns(fns: dict, args: dict, repeats: int) -> dict:
+    """name -> best wall time [s] of ``fns[name](*args[name])`` over ``repeats``
+    rounds, each round timing every function once (the machine's speed wanders by
+    minutes: in turns, it weighs on every variant alike)."""
+    for k, fn in fns.items():  # warm up
+        jax.block_until_ready(fn(*args[k]))
+    best = dict.fromkeys(fns, np.inf)
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn(*args))
-        best = min(best, time.perf_counter() - t0)
+        for k, fn in fns.items():
+            t0 = time.perf_counter()
+            jax.block_until_ready(fn(*args[k]))
+            best[k] = min(best[k], time.perf_counter() - t0)
     return best
 
 
@@ -185,7 +192,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="B = 64 only, fewer steps")
     ap.add_argument("--json", metavar="FILE", help="write the rows as JSON")
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
     steps = 30 if args.quick else 100
     grid = _map()
@@ -206,24 +213,8 @@ def main():
         )
         _variant.args = (carry, specs, cmap, weights)
         _variant.corners = jax.jit(clearance.prepare)(cmap).corners
-        whole = _variant(None, cfg, steps)
-        t_whole = _best(whole, _variant.args, args.repeats)
-        row = {
-            "batch": b,
-            "steps": steps,
-            "whole_s": t_whole,
-            "robot_steps_per_s": b * steps / t_whole,
-            "whole_cost": _cost(whole),
-            "phases": {},
-        }
-        for phase in PHASES:
-            fn = _variant(phase, cfg, steps)
-            t = _best(fn, _variant.args, args.repeats)
-            row["phases"][phase] = {
-                "share": (t_whole - t) / t_whole,
-                "seconds": t,
-                "cost": _cost(fn),
-            }
+        # every variant compiled first, then all timed in turns
+        compiled = {p: _variant(p, cfg, steps) for p in (None, *PHASES)}
         states = State(specs.start.pose, jnp.zeros((b, 2)) + 0.5)
         obs = Obstacles(
             specs.obstacles.xy,
@@ -239,12 +230,34 @@ def main():
             targets=targets,
             weights=weights,
             robot=ROBOT,
-        ):
-            return batch.select_controls_flat(
-                states, targets, obs, cmap, weights, robot, cfg.dwa, with_info=False
-            )
+        ):  # as many bare DWA steps as the scans' steps, one call each
+            out = None
+            for _ in range(steps):
+                out = batch.select_controls_flat(
+                    states, targets, obs, cmap, weights, robot, cfg.dwa,
+                    with_info=False,
+                )  # fmt: skip
+            return out
 
-        row["dwa_robot_steps_per_s"] = b / _best(lambda: bare(), (), args.repeats * 5)
+        fns = {**compiled, "bare": bare}
+        best = _best_in_turns(
+            fns, {k: (() if k == "bare" else _variant.args) for k in fns},
+            args.repeats,
+        )  # fmt: skip
+        t_whole = best[None]
+        row = {
+            "batch": b,
+            "steps": steps,
+            "whole_s": t_whole,
+            "robot_steps_per_s": b * steps / t_whole,
+            "whole_cost": _cost(compiled[None]),
+            "phases": {
+                p: {"share": (t_whole - best[p]) / t_whole, "seconds": best[p],
+                    "cost": _cost(compiled[p])}
+                for p in PHASES
+            },  # fmt: skip
+            "dwa_robot_steps_per_s": b * steps / best["bare"],
+        }
         rows.append(row)
         print(
             f"B={b}: the whole step {row['robot_steps_per_s']:.0f} robot-steps/s "
