@@ -28,12 +28,10 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from jaxnav import gate, presets
 from jaxnav.control import dwa
@@ -47,6 +45,7 @@ from jaxnav.types import Obstacles, State
 sys.path.insert(0, str(Path(__file__).parent))
 from environment import environment, write_json  # noqa: E402
 from mission import _map, make_specs  # noqa: E402  (the bench's own missions)
+from timing import best_in_turns  # noqa: E402
 
 ROBOT = presets.paper_robot()
 
@@ -151,14 +150,8 @@ def main():
     # the loop's reach at the robot's top speed (the planner's defaults)
     reach = jnp.float32(planner.lookahead + float(ROBOT.v_max) * planner.lookahead_time)
     runs = {k: _scan(f, cmap, args.steps) for k, f in _parts(cfg, need, reach).items()}
-    for run in runs.values():  # compile and warm up
-        jax.block_until_ready(run(pos, inputs))
-    best = dict.fromkeys(runs, np.inf)
-    for _ in range(args.repeats):  # in turns: the machine's speed wanders
-        for k, run in runs.items():
-            t0 = time.perf_counter()
-            jax.block_until_ready(run(pos, inputs))
-            best[k] = min(best[k], time.perf_counter() - t0)
+    best = best_in_turns({k: (lambda r=run: r(pos, inputs)) for k, run in runs.items()},
+                         args.repeats)  # fmt: skip
     base = best["DWA (select_control)"]
     rows = [{"part": k, "ms_per_step": 1e3 * t / args.steps, "of_dwa": t / base}
             for k, t in best.items()]  # fmt: skip

@@ -10,6 +10,8 @@ from pathlib import Path
 import jax
 import numpy as np
 
+from jaxnav.atomic import atomic_path
+
 
 def environment() -> dict:
     """The JAX and NumPy versions, the backend, the CPU count and the platform."""
@@ -23,5 +25,7 @@ def environment() -> dict:
 
 
 def write_json(path, out: dict) -> None:
-    """``out`` as indented JSON at ``path``."""
-    Path(path).write_text(json.dumps(out, indent=2))
+    """``out`` as indented JSON at ``path``, written atomically
+    (:func:`jaxnav.atomic.atomic_path`)."""
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text(json.dumps(out, indent=2))

@@ -36,12 +36,10 @@ import argparse
 import contextlib
 import functools
 import sys
-import time
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from jaxnav import batch, presets
 from jaxnav.control import clearance, dwa
@@ -55,6 +53,7 @@ from jaxnav.types import Obstacles, State
 sys.path.insert(0, str(Path(__file__).parent))
 from environment import environment, write_json  # noqa: E402
 from mission import _map, make_specs  # noqa: E402  (the bench's own missions)
+from timing import best_in_turns  # noqa: E402
 
 ROBOT = presets.paper_robot()
 PHASES = (
@@ -164,21 +163,6 @@ def _variant(phase: str | None, cfg, n_steps: int):
         return fn.lower(*_variant.args).compile()
 
 
-def _best_in_turns(fns: dict, args: dict, repeats: int) -> dict:
-    """name -> best wall time [s] of ``fns[name](*args[name])`` over ``repeats``
-    rounds, each round timing every function once (the machine's speed wanders by
-    minutes: in turns, it weighs on every variant alike)."""
-    for k, fn in fns.items():  # warm up
-        jax.block_until_ready(fn(*args[k]))
-    best = dict.fromkeys(fns, np.inf)
-    for _ in range(repeats):
-        for k, fn in fns.items():
-            t0 = time.perf_counter()
-            jax.block_until_ready(fn(*args[k]))
-            best[k] = min(best[k], time.perf_counter() - t0)
-    return best
-
-
 def _cost(compiled) -> dict:
     ca = compiled.cost_analysis()
     ca = ca[0] if isinstance(ca, list) else ca
@@ -239,11 +223,8 @@ def main():
                 )  # fmt: skip
             return out
 
-        fns = {**compiled, "bare": bare}
-        best = _best_in_turns(
-            fns, {k: (() if k == "bare" else _variant.args) for k in fns},
-            args.repeats,
-        )  # fmt: skip
+        runs = {p: (lambda f=f: f(*_variant.args)) for p, f in compiled.items()}
+        best = best_in_turns({**runs, "bare": bare}, args.repeats)
         t_whole = best[None]
         row = {
             "batch": b,

@@ -39,6 +39,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from environment import environment, write_json  # (this folder)
+from timing import best_in_turns  # (this folder)
 
 from jaxnav import batch, presets
 from jaxnav.maps import barn
@@ -246,19 +247,6 @@ def _missions(grids, mode: str, beams: int, rate: float | None, blocks: bool = F
     return run, row
 
 
-def _interleaved(runs, repeats: int) -> list[float]:
-    """The fastest of ``repeats`` timings [s] of each of ``runs``, taken in turns
-    (each round times every run once), so that the machine's speed, which wanders
-    by minutes, weighs on every row alike."""
-    best = [math.inf] * len(runs)
-    for _ in range(repeats):
-        for i, fn in enumerate(runs):
-            t0 = time.perf_counter()
-            jax.block_until_ready(fn())
-            best[i] = min(best[i], time.perf_counter() - t0)
-    return best
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer worlds and rows")
@@ -285,7 +273,8 @@ def main():
     # every row compiled first, then timed in turns
     built = [_missions(grids, mode, beams, rate, args.blocks, args.runs)
              for mode, beams, rate in configs]  # fmt: skip
-    secs = _interleaved([fn for fn, _ in built], args.repeats)
+    secs = list(best_in_turns(dict(enumerate(fn for fn, _ in built)),
+                              args.repeats).values())
     rows += [row(t) for (_, row), t in zip(built, secs, strict=True)]
     known = next(r for r in rows if r.get("map") == "known")["robot_steps_per_s"]
     dwa = next(r for r in rows if r["row"].startswith("bare"))["robot_steps_per_s"]
